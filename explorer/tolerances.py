@@ -236,15 +236,50 @@ _NC = len(TOL_CONSTRAINTS)
 
 
 @njit(cache=True, nogil=True)
+def _select(a, k):
+    """Rearrange ``a`` in place so that a[k] is its k-th smallest value, nothing larger before
+    it and nothing smaller after it (Hoare's quickselect, median-of-three pivot; NaN-free
+    input). Written out because numba's ``np.partition`` costs about 5 s of compilation."""
+    lo = 0
+    hi = a.size - 1
+    while hi > lo:
+        mid = (lo + hi) // 2
+        if a[mid] < a[lo]:
+            a[mid], a[lo] = a[lo], a[mid]
+        if a[hi] < a[lo]:
+            a[hi], a[lo] = a[lo], a[hi]
+        if a[hi] < a[mid]:
+            a[hi], a[mid] = a[mid], a[hi]
+        pivot = a[mid]
+        i = lo
+        j = hi
+        while i <= j:
+            while a[i] < pivot:
+                i += 1
+            while pivot < a[j]:
+                j -= 1
+            if i <= j:
+                a[i], a[j] = a[j], a[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            return
+
+
+@njit(cache=True, nogil=True)
 def _order_pair(buf, lo, hi, out, i):
     """The lo-th and hi-th smallest values of ``buf`` (hi = lo or lo + 1) into out[i, 0:2];
-    a partition (O(S)) rather than a sort."""
-    part = np.partition(buf, lo)
-    out[i, 0] = part[lo]
+    a selection (O(S), :func:`_select`, reorders ``buf``) rather than a sort."""
+    _select(buf, lo)
+    out[i, 0] = buf[lo]
     if hi == lo:
-        out[i, 1] = part[lo]
+        out[i, 1] = buf[lo]
     else:
-        out[i, 1] = part[lo + 1:].min()
+        out[i, 1] = buf[lo + 1:].min()
 
 
 @njit(cache=True, nogil=True)

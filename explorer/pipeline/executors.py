@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
 
+from filelock import FileLock
 from joblib import Parallel, delayed, parallel_config
 
 from .._workers import loky_kwargs  # every loky pool: workers exit when the run dies
@@ -133,8 +135,20 @@ def _run_dask(todo, store, jobs, scheduler, hist_dir):
             cluster.close()
 
 def _warm_worker() -> int:
-    """Import the full model and load its compiled code (numba's cache) in a worker."""
-    simulate(paper_system(), StepTest(step=1e-4, hold_time=1e-4, zero_time=1e-4))
+    """Import the full model and load its compiled code (numba's cache) in a worker.
+
+    One worker at a time (a file lock beside numba's cache): on an empty cache the first one
+    compiles the integrator (about 5 s of one core) and writes it to the cache, the others then
+    load it in a fraction of a second instead of compiling the same code at the same time on
+    the cores the sweep needs."""
+    folder = os.environ.get("NUMBA_CACHE_DIR") or tempfile.gettempdir()
+    try:
+        os.makedirs(folder, exist_ok=True)
+        lock = FileLock(os.path.join(folder, "explorer-warm.lock"), timeout=120)
+        with lock:
+            simulate(paper_system(), StepTest(step=1e-4, hold_time=1e-4, zero_time=1e-4))
+    except OSError:   # no lock to be had: compile unlocked (warming is an optimisation only)
+        simulate(paper_system(), StepTest(step=1e-4, hold_time=1e-4, zero_time=1e-4))
     return os.getpid()
 
 def prewarm(backend: str, jobs: int):

@@ -138,7 +138,16 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
         results.update(run_tasks(opt_tasks, cache, backend="serial", progress=progress))
         tasks = tasks + opt_tasks
     optimum = opt.optimum if opt is not None else None
-    confirmed = verdicts = None
+    confirmed = verdicts = sheets = None
+
+    def datasheets(ds_backend, ds_jobs):
+        t = time.perf_counter()
+        try:
+            return run_datasheets(study, None, confirmed, out, backend=ds_backend, jobs=ds_jobs, scheduler=scheduler,
+                                  progress=progress, tasks=tasks)
+        finally:
+            timings["datasheet_s"] = time.perf_counter() - t
+
     if tasks:
         t = time.perf_counter()
         thresholds = design_thresholds(tasks, cache, code_version(), tests.step_hold)
@@ -148,9 +157,18 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
         verdicts = confirm_verdicts(lookup, results, tasks, requirements, optimum=optimum)
         if robust is not None:
             confirmed = robust.label(confirmed)
-        # issue 11: tuned gains, metric bands over the unknowns, robust verdicts; bands.csv
-        confirmed, band_files = band_stage(study, sr, confirmed, tasks, results, tests, requirements, cache, tuned,
-                                           backend=backend, jobs=jobs, timings=timings, out_dir=out)
+        labelled = confirmed
+
+        def bands():   # issue 11: tuned gains, metric bands over the unknowns, robust verdicts; bands.csv
+            return band_stage(study, sr, labelled, tasks, results, tests, requirements, cache, tuned,
+                              backend=backend, jobs=jobs, timings=timings, out_dir=out)
+
+        if study.datasheet is not None and study.unknowns.enabled and backend == "loky" and jobs > 1:
+            # the bands keep the worker pool busy; the datasheet of the design already recommended
+            # (robust.label above) runs here meanwhile, in this process, on the core that would idle
+            (confirmed, band_files), sheets = overlap(bands, lambda: datasheets("serial", 1))
+        else:
+            confirmed, band_files = bands()
     final = final_ranking(ranked, confirmed)
     files = {"ranked": out / "ranked.csv", "study": out / "study.json"}
     if confirmed is not None:
@@ -168,10 +186,7 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
         write_csv_atomic(files["pareto"], opt.pareto)
         write_text_atomic(files["optimum"], dumps(opt.to_json_dict()["optimum"]) + "\n")
     if study.datasheet is not None:  # issue 13: the recommended (or every confirmed) design's datasheet
-        t = time.perf_counter()
-        files.update(run_datasheets(study, final, confirmed, out, backend=backend, jobs=jobs, scheduler=scheduler,
-                                    progress=progress, tasks=tasks))
-        timings["datasheet_s"] = time.perf_counter() - t
+        files.update(sheets if sheets is not None else datasheets(backend, jobs))
     if robust is not None:   # issue 12: one design to build, and why (recommendation.json)
         files.update(robust.write(out, confirmed, requirements))
     res = PipelineResult(study, sr, final, confirmed, tasks, results, cache.puts, opt, out, files, timings,

@@ -58,17 +58,17 @@ def decimate_minmax(x, y, max_points: int = DISPLAY_POINTS) -> tuple[np.ndarray,
     if n <= max_points:
         return x.astype(np.float32), y.astype(np.float32)
     n_b = max(1, max_points // 2 - 1)
-    edges = np.linspace(1, n - 1, n_b + 1).round().astype(int)
-    keep = [0, n - 1]
-    yy = np.where(np.isfinite(y), y, np.nan)
-    for a, b in zip(edges[:-1], edges[1:]):
-        if b <= a:
-            continue
-        seg = yy[a:b]
-        if np.isfinite(seg).any():
-            keep += [a + int(np.nanargmin(seg)), a + int(np.nanargmax(seg))]
-        else:
-            keep.append(a)
+    edges = np.unique(np.linspace(1, n - 1, n_b + 1).round().astype(int))
+    counts = np.diff(edges)
+    seg = y[edges[0]:edges[-1]]
+    bucket = np.repeat(np.arange(counts.size), counts)
+    finite = np.isfinite(seg)
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    # stable sorts by (bucket, value): the first of each bucket is its first smallest (largest)
+    # sample, as nanargmin (nanargmax) picks it; NaN sorts last, so an all-NaN bucket gives its first
+    lo = np.lexsort((np.where(finite, seg, np.inf), bucket))[starts]
+    hi = np.lexsort((np.where(finite, -seg, np.inf), bucket))[starts]
+    keep = np.concatenate(([0, n - 1], edges[0] + lo, edges[0] + hi))
     idx = np.unique(keep)
     return x[idx].astype(np.float32), y[idx].astype(np.float32)
 
