@@ -38,8 +38,6 @@ from typing import Sequence
 
 import numpy as np
 import pandas as pd
-from scipy.stats import qmc
-
 from explorer.transient import model as M
 from explorer.transient.simulate import TransientSystem, simulate
 from explorer.unknowns import DEFAULT_UNKNOWNS, Unknown, apply_unknowns, nominal_values
@@ -78,6 +76,8 @@ def sample_unknowns(unknowns: Sequence[Unknown] = DEFAULT_UNKNOWNS, n: int = SAM
     unknowns = tuple(unknowns)
     if not unknowns:
         return []
+    from scipy.stats import qmc  # deferred: scipy.stats costs 0.4 s of import in every worker that runs a band
+
     u = qmc.Sobol(len(unknowns), scramble=True, seed=seed).random(n)
     return [{k.name: k.from_unit(float(x)) for k, x in zip(unknowns, row)} for row in u]
 
@@ -158,6 +158,7 @@ def band_from_runs(records: dict, tests: Sequence[tuple[str, object]], unknowns:
     bands = []
     n_failed = 0
     envelopes = {}
+    ranked = _centred_ranks(np.array([[p[u.name] for u in unknowns] for p in sample])) if sample and unknowns else None
     for label, _test in tests:
         nom = records.get((-1, label), {})
         runs = [records.get((i, label), {}) for i in range(len(sample))]
@@ -179,7 +180,7 @@ def band_from_runs(records: dict, tests: Sequence[tuple[str, object]], unknowns:
                 # its worst case "never", NaN like the metric
                 hi = math.nan
             if fin.size and _moves(metric, float(fin.min()), float(fin.max())):
-                driver, rho = _driver(unknowns, sample, vals)
+                driver, rho = _driver(unknowns, sample, vals, ranked)
             else:
                 driver, rho = "", math.nan
             bands.append(Band(label, metric, nv, lo, hi, driver, rho))
@@ -226,18 +227,31 @@ def spearman_rho(x: np.ndarray, y: np.ndarray) -> float:
     return float(rx @ ry) / den if den > 0 else math.nan
 
 
-def _driver(unknowns, sample, vals) -> tuple[str, float]:
-    """The unknown with the largest |Spearman rho| against ``vals`` over the sample."""
+def _driver(unknowns, sample, vals, ranked=None) -> tuple[str, float]:
+    """The unknown with the largest |Spearman rho| against ``vals`` over the sample.
+    ``ranked``: the centred ranks of each unknown over the whole sample (:func:`_centred_ranks`,
+    shape (len(sample), len(unknowns))), reused when every value is finite."""
     ok = np.isfinite(vals)
     if ok.sum() < 4 or np.ptp(vals[ok]) == 0:
         return "", math.nan
+    if ranked is None or not ok.all():
+        ranked = _centred_ranks(np.array([[p[u.name] for u in unknowns] for p in sample])[ok])
+    ry = _ranks(vals[ok])
+    ry = ry - ry.mean()
+    den = np.sqrt((ranked * ranked).sum(axis=0) * float(ry @ ry))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = (ry @ ranked) / den
     best, best_rho = "", 0.0
-    for u in unknowns:
-        x = np.array([p[u.name] for p in sample])[ok]
-        rho = spearman_rho(x, vals[ok])
-        if math.isfinite(rho) and abs(rho) > abs(best_rho):
-            best, best_rho = u.name, float(rho)
+    for u, r in zip(unknowns, rho):   # the first of equal |rho|, as a loop over the unknowns
+        if math.isfinite(r) and abs(r) > abs(best_rho):
+            best, best_rho = u.name, float(r)
     return best, (best_rho if best else math.nan)
+
+
+def _centred_ranks(X: np.ndarray) -> np.ndarray:
+    """Average ranks of each column of ``X`` minus their mean (the columns of Spearman's rho)."""
+    R = np.column_stack([_ranks(X[:, j]) for j in range(X.shape[1])]) if X.size else np.zeros(X.shape)
+    return R - R.mean(axis=0)
 
 
 def run_record(system: TransientSystem, test) -> dict:

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from explorer.design import BOUC_WEN_DEFAULTS, REMNANT_VOLTAGE, Stage, evaluate_arrays
 from explorer.params import Bender, MainStage, OperatingPoint, Oil
@@ -194,3 +196,17 @@ def test_the_simplified_remnant_follows_the_studys_hysteresis():
     q = [evaluate_arrays(s.stage(), x0=float(s.stage().x0_failsafe(0.8e-3, 340000.0)), **args)["q_null"]
          for s in (study.replace(pilot={"hysteresis": False}), study, wide)]
     assert q[0] <= q[1] <= q[2] and q[2] > q[0]
+
+
+@settings(max_examples=300, deadline=None)
+@given(gap=st.floats(0.0, 5e-3), d=st.floats(0.1e-3, 3e-3), p=st.sampled_from([1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0,
+                                                                             3.0, 12.0, 20.0]))
+def test_full_model_valve_area_is_the_p_norm_of_its_docstring(gap, d, p):
+    """The full model's bore limit computes (1 + (A_c/A_n)^p)^(-1/p) by squarings and square roots
+    when p is a power of two (its default 16): the same value as the two powers, to rounding,
+    from far below the bore to far above it."""
+    r = 1e-6
+    Ac = math.pi * d * (gap + r)
+    An = math.pi * d * d / 4
+    expected = Ac * (1.0 + (Ac / An) ** p) ** (-1.0 / p)
+    assert M.valve_area(gap, d, r, False, p) == pytest.approx(expected, rel=1e-13, abs=1e-300)

@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from explorer.catalog import load_catalog
 from explorer.design import Stage, evaluate_arrays
@@ -171,3 +173,20 @@ def test_tolerances_section_parses_round_trips_and_rejects_bad_input():
             parse_tolerances(table, "s.toml", CAT.names)
         assert text in str(exc.value) and "s.toml" in str(exc.value)
         assert "\n" not in str(exc.value)
+
+
+@settings(max_examples=300, deadline=None)
+@given(buf=st.lists(st.one_of(st.floats(-1e3, 1e3), st.sampled_from([0.0, 1.0, -np.inf])), min_size=1, max_size=200),
+       data=st.data())
+def test_margin_order_statistics_are_those_of_a_sort(buf, data):
+    """The yield kernel's percentile order statistics (a quickselect, not numba's np.partition)
+    are the lo-th and hi-th values of the sorted buffer, ties and -inf (no operating point) included."""
+    from explorer.tolerances import _order_pair
+
+    a = np.array(buf, dtype=float)
+    lo = data.draw(st.integers(0, a.size - 1))
+    hi = data.draw(st.sampled_from(sorted({lo, min(lo + 1, a.size - 1)})))
+    out = np.zeros((1, 2))
+    _order_pair(a.copy(), lo, hi, out, 0)
+    srt = np.sort(a)
+    assert out[0, 0] == srt[lo] and out[0, 1] == srt[hi]

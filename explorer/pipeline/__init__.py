@@ -15,20 +15,37 @@ resumes without redoing finished work. A simulation that fails marks its row; th
 
 from __future__ import annotations
 
-from ..study import (Execution, Requirement, Requirements, SINE_METRICS, STEP_METRICS, TestsSpec,
-                     parse_execution, parse_requirements, parse_tests, resolved_study_json)
-from .cache import Cache, load_history
-from .checks import design_status, design_verdicts, failed_requirements
-from .confirm import confirm, confirm_verdicts, final_ranking
-from .executors import Progress, run_tasks, runs_in_process
-from .report import REPORT_POINTS, REPORT_TRANSIENTS, write_run_report
-from .run import PipelineResult, run_pipeline
-from .tasks import OPTIMUM_RANK, Task, bench_tests, build_tasks, code_version, design_tasks, task_key
+import importlib
 
-__all__ = ["TestsSpec", "Requirement", "Requirements", "Execution", "parse_tests", "parse_requirements",
-           "parse_execution", "build_tasks", "run_tasks", "confirm", "run_pipeline", "code_version",
-           "load_history", "STEP_METRICS", "SINE_METRICS", "Cache", "Task", "task_key", "design_tasks",
-           "bench_tests", "PipelineResult", "Progress", "runs_in_process", "failed_requirements",
-           "design_verdicts", "design_status", "confirm_verdicts",
-           "final_ranking", "write_run_report", "resolved_study_json", "OPTIMUM_RANK", "REPORT_POINTS",
-           "REPORT_TRANSIENTS"]
+#: public name -> the module that defines it; imported on first access (PEP 562), so that a
+#: worker process unpickling ``explorer.pipeline.executors._run_one`` imports the executors and
+#: what they need, not the report, its plots and the optimiser (about 1 s of start-up per worker)
+_WHERE = {
+    "Execution": "explorer.study", "Requirement": "explorer.study", "Requirements": "explorer.study",
+    "SINE_METRICS": "explorer.study", "STEP_METRICS": "explorer.study", "TestsSpec": "explorer.study",
+    "parse_execution": "explorer.study", "parse_requirements": "explorer.study", "parse_tests": "explorer.study",
+    "resolved_study_json": "explorer.study",
+    "Cache": ".cache", "load_history": ".cache",
+    "design_status": ".checks", "design_verdicts": ".checks", "failed_requirements": ".checks",
+    "confirm": ".confirm", "confirm_verdicts": ".confirm", "final_ranking": ".confirm",
+    "Progress": ".executors", "run_tasks": ".executors", "runs_in_process": ".executors",
+    "REPORT_POINTS": ".report", "REPORT_TRANSIENTS": ".report", "write_run_report": ".report",
+    "PipelineResult": ".run", "run_pipeline": ".run",
+    "OPTIMUM_RANK": ".tasks", "Task": ".tasks", "bench_tests": ".tasks", "build_tasks": ".tasks",
+    "code_version": ".tasks", "design_tasks": ".tasks", "task_key": ".tasks",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(where, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))

@@ -12,10 +12,12 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 from filelock import FileLock
 from joblib import Parallel, delayed, parallel_config
 
 from .._workers import loky_kwargs  # every loky pool: workers exit when the run dies
+from ..bands import run_record
 from ..errors import ExplorerError, StudyError
 from ..io import write_bytes_atomic
 from ..transient import StepTest, simulate
@@ -23,7 +25,7 @@ from ..transient.paper import paper_system
 from .cache import Cache
 from .tasks import Task, simulate_task
 
-__all__ = ["run_tasks", "runs_in_process", "Progress", "prewarm", "overlap"]
+__all__ = ["run_tasks", "runs_in_process", "Progress", "prewarm", "overlap", "band_one"]
 
 
 def _run_one(task: Task, hist_dir: Path | None = None):
@@ -35,6 +37,16 @@ def _run_one(task: Task, hist_dir: Path | None = None):
         write_bytes_atomic(Path(hist_dir) / f"{task.key}.npz", rec.pop("history"))
         rec["history_file"] = f"histories/{task.key}.npz"
     return task.key, rec
+
+def band_one(system, test) -> dict:
+    """One run of a band (:func:`explorer.bands.run_record`) as a JSON-ready record, where it is
+    scheduled (here, so that a worker imports the executors and the model, not the tuning)."""
+    rec = run_record(system, test)
+    env = rec.pop("X_envelope")
+    rec["metrics"] = {k: (float(v) if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
+                          else v) for k, v in rec["metrics"].items()}
+    rec["envelope"] = None if env is None else [env[0].tolist(), env[1].tolist()]
+    return rec
 
 class Progress:
     """A progress bar on a terminal (stderr), silent in CI or when piped."""

@@ -84,9 +84,15 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
     k = study.ranking.top_k if confirm_top is None else confirm_top
     if k > 0:                                          # output grids too coarse or too long: before any work
         check_study_grids(study, tests)
+    # the simulations a fresh run will ask for: the confirmation's and, with [unknowns], each design's
+    # band (samples x tests more: hundreds, always worth the pool). When they call for the pool it is
+    # started now, while the sweep runs, and the confirmation runs in it too, beside the optimiser
     expected = k * len(tests.labels)
+    if study.unknowns.enabled:
+        expected *= 1 + study.unknowns.samples
     fresh = not any((out / "cache").glob("*.json"))
     warm = prewarm(backend, jobs) if fresh and expected >= ex.min_parallel and expected > 0 else None
+    min_parallel = 0 if warm is not None else ex.min_parallel
     sr = run_study(study)
     robust = robust_stage(study, sr, requirements, k)   # issue 12: yields, distinct candidates, references
     ranked = sr.ranked
@@ -108,7 +114,7 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
         t = time.perf_counter()
         try:
             return run_tasks(tasks, cache, backend=backend, jobs=jobs, scheduler=scheduler, progress=progress,
-                             min_parallel=ex.min_parallel)
+                             min_parallel=min_parallel)
         finally:
             timings["simulations_s"] = time.perf_counter() - t
 
@@ -121,7 +127,7 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
 
     opt = None
     if study.optimise is not None:
-        if not pending or runs_in_process(backend, jobs, pending, ex.min_parallel):
+        if not pending or runs_in_process(backend, jobs, pending, min_parallel):
             results = simulations()
             opt = optimiser()
         else:

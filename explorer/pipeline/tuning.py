@@ -32,10 +32,11 @@ from joblib import Parallel, delayed
 
 from .._workers import loky_kwargs  # every loky pool: workers exit when the run dies
 from ..io import write_csv_atomic, write_text_atomic
-from ..bands import band_from_runs, run_record, sample_unknowns
+from ..bands import band_from_runs, sample_unknowns
 from ..transient import StepTest
 from ..tuning import GAINS, TuningSpec, step_tests, tune_system
 from ..unknowns import apply_unknowns, nominal_values
+from .executors import band_one
 from .tasks import Task, bench_tests, code_version, task_key
 
 __all__ = ["tune_tasks", "band_results", "tuning_stage", "band_stage", "add_tuning_columns", "add_band_columns", "robust_verdicts",
@@ -171,15 +172,6 @@ def controller_kwargs(rec: dict) -> dict:
     return kw
 
 
-def _band_one(system, test) -> dict:
-    rec = run_record(system, test)
-    env = rec.pop("X_envelope")
-    rec["metrics"] = {k: (float(v) if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
-                          else v) for k, v in rec["metrics"].items()}
-    rec["envelope"] = None if env is None else [env[0].tolist(), env[1].tolist()]
-    return rec
-
-
 def band_results(study, tasks: list[Task], results: dict, tests, cache, tuned: dict, *, backend: str = "serial",
                  jobs: int = 1) -> dict:
     """rank -> :class:`explorer.bands.BandResult` of every design of ``tasks`` (their
@@ -221,9 +213,9 @@ def band_results(study, tasks: list[Task], results: dict, tests, cache, tuned: d
             recs[item[3]] = rec
     if _parallel(backend, jobs, len(missing)):
         outs = Parallel(n_jobs=jobs, backend="loky", batch_size=4, **loky_kwargs())(
-            delayed(_band_one)(it[4], it[5]) for it in missing)
+            delayed(band_one)(it[4], it[5]) for it in missing)
     else:
-        outs = [_band_one(it[4], it[5]) for it in missing]
+        outs = [band_one(it[4], it[5]) for it in missing]
     for it, rec in zip(missing, outs):
         folder.mkdir(parents=True, exist_ok=True)
         write_text_atomic(folder / f"{it[3]}.json", json.dumps(rec, allow_nan=True))

@@ -254,8 +254,18 @@ def valve_area(gap, d, r, join_max, bore_exponent):
     else:
         Ac = math.pi * d * (gap + r)
     if bore_exponent > 0.0:
-        An = 0.25 * math.pi * d * d
-        return Ac * (1.0 + (Ac / An) ** bore_exponent) ** (-1.0 / bore_exponent)
+        r = Ac / (0.25 * math.pi * d * d)
+        m, e = math.frexp(bore_exponent)
+        if m == 0.5 and 1 <= e <= 7:
+            # p = 2^k (the default 16): k squarings and k square roots, the same function as the
+            # two powers below to rounding, at a quarter of the right-hand side's cost
+            for _k in range(e - 1):
+                r = r * r
+            s = 1.0 + r
+            for _k in range(e - 1):
+                s = math.sqrt(s)
+            return Ac / s
+        return Ac * (1.0 + r ** bore_exponent) ** (-1.0 / bore_exponent)
     return Ac
 
 

@@ -465,7 +465,7 @@ def simulate(system: TransientSystem, test, *, solver: Solver | None = None) -> 
     success = status == 0 and bool(np.isfinite(Y).all())
     if status == 0 and not success:
         message = "The solution became non-finite."
-    aux = _aux_history(t_out, np.nan_to_num(Y), prm, dem) if success else np.full((t_out.size, M.NAUX), np.nan)
+    aux = _aux_history(t_out, Y, prm, dem) if success else np.full((t_out.size, M.NAUX), np.nan)   # success: Y finite
     stats = {"n_steps": int(st[1]), "n_rejected": int(st[2]), "n_rhs": int(st[3]), "n_jacobian": int(st[4]),
              "wall_s": wall, "method": s.method}
     result = TransientResult(success, message, {}, params, units, t_out, Y, aux, stats, test, system)

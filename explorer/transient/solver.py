@@ -13,7 +13,7 @@ The whole loop runs in compiled code and calls :func:`explorer.transient.model.r
 directly, so one call integrates a whole test. numba's on-disk cache of :func:`rodas4` is
 keyed on this file only: it does not see a change of ``model.py``, so a change there must
 come with a change of this file (or a cleared cache), else the cached integrator keeps the
-old right-hand side (last done for the bore limit and the sine's null hold, issue 10). :func:`solve_scipy` integrates the same
+old right-hand side (last done for the bore limit's squaring form of its power, issue 10). :func:`solve_scipy` integrates the same
 compiled right-hand side with :func:`scipy.integrate.solve_ivp` for cross-checks.
 
 References
