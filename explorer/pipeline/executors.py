@@ -25,7 +25,7 @@ from ..transient.paper import paper_system
 from .cache import Cache
 from .tasks import Task, simulate_task
 
-__all__ = ["run_tasks", "runs_in_process", "Progress", "prewarm", "overlap", "band_one"]
+__all__ = ["run_tasks", "runs_in_process", "Progress", "prewarm", "overlap", "band_one", "Background"]
 
 
 def _run_one(task: Task, hist_dir: Path | None = None):
@@ -178,6 +178,53 @@ def prewarm(backend: str, jobs: int):
     thread = threading.Thread(target=target, name="explorer-prewarm", daemon=True)
     thread.start()
     return thread
+
+class Background:
+    """Two calls run one after the other in a thread: ``first()`` waits for the first one's
+    value (the second one may still be running), ``second()`` for the second one's. An
+    exception in either is raised by the call that waits for it (one in the first skips the
+    second)."""
+
+    def __init__(self, first, second):
+        self._calls = (first, second)
+        self._box: dict = {}
+        self._first_done = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="explorer-background", daemon=True)
+
+    def _run(self):
+        for i, call in enumerate(self._calls):
+            try:
+                self._box[i] = call()
+            except BaseException as exc:  # re-raised in the waiting thread
+                self._box[f"error{i}"] = exc
+                self._first_done.set()
+                return
+            finally:
+                if i == 0:
+                    self._first_done.set()
+
+    def start(self) -> "Background":
+        self._thread.start()
+        return self
+
+    def first(self):
+        self._first_done.wait()
+        if "error0" in self._box:
+            self._thread.join()
+            raise self._box["error0"]
+        return self._box[0]
+
+    def join(self) -> None:
+        """Wait for both calls (their errors are kept for :meth:`first` and :meth:`second`)."""
+        if self._thread.is_alive():
+            self._thread.join()
+
+    def second(self):
+        self._thread.join()
+        for key in ("error0", "error1"):
+            if key in self._box:
+                raise self._box[key]
+        return self._box[1]
 
 def overlap(background, foreground):
     """Run ``background()`` in a thread while ``foreground()`` runs here; both results, or the

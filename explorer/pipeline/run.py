@@ -24,13 +24,13 @@ from ..study.requirements import study_requirements
 from ..study.tests import resolve_tests
 from .confirm import confirm, confirm_verdicts, final_ranking
 from .datasheet import run_datasheets
-from .executors import overlap, prewarm, run_tasks, runs_in_process
+from .executors import Background, overlap, prewarm, run_tasks, runs_in_process
 from .memo import cached_optimise, cached_report
 from .report import write_run_report
 from .robust import robust_stage
 from .tasks import OPTIMUM_RANK, build_tasks, check_study_grids, code_version, design_tasks
 from .thresholds import design_thresholds
-from .tuning import band_stage, tuning_stage
+from .tuning import band_simulations, band_stage, tuning_stage
 
 __all__ = ["PipelineResult", "run_pipeline"]
 
@@ -65,13 +65,19 @@ def run_pipeline(study, out_dir, *, backend: str | None = None, jobs: int | None
     temporary files of an interrupted run are removed under the lock. A scheduler in the study
     file is used only when ``scheduler`` is ``"from-study"`` (dask runs pickled code).
     """
+    threads: list = []   # background work of the run: waited for before the lock is released
     with OutputLock(out_dir, command=f"explorer run {study.source}") as lock:
         lock.remove_stale_temps(("cache", "histories"))
-        return _run_pipeline(study, out_dir, backend=backend, jobs=jobs, scheduler=scheduler,
-                             confirm_top=confirm_top, progress=progress, report=report)
+        try:
+            return _run_pipeline(study, out_dir, backend=backend, jobs=jobs, scheduler=scheduler,
+                                 confirm_top=confirm_top, progress=progress, report=report, threads=threads)
+        finally:
+            for thread in threads:   # after an error here: no write into out_dir once the lock is gone
+                thread.join()
 
 
-def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, progress, report) -> PipelineResult:
+def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, progress, report,
+                  threads) -> PipelineResult:
     out = Path(out_dir)
     ex = study.execution
     backend = backend or ex.backend
@@ -125,8 +131,23 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
         finally:
             timings["optimise_s"] = time.perf_counter() - t
 
+    # with the pool started for the bands, the pool runs the confirmation and then, at once, the
+    # bands of the designs known now (sweep and references), while this process runs the
+    # optimiser, the optimum's own runs and band, the thresholds and the datasheet: no core idles
+    early = warm is not None and study.unknowns.enabled and backend == "loky" and jobs > 1 and bool(tasks)
+    background = None
     opt = None
-    if study.optimise is not None:
+    opt_tasks: list = []
+    if early:
+        first_tasks, first_tuned = list(tasks), dict(tuned)
+        background = Background(simulations, lambda: band_simulations(study, first_tasks, tests, cache, first_tuned,
+                                                                      backend=backend, jobs=jobs))
+        threads.append(background.start())
+        if study.optimise is not None:
+            opt = optimiser()
+            sr.extras["pareto"] = opt.pareto
+        results = background.first()
+    elif study.optimise is not None:
         if not pending or runs_in_process(backend, jobs, pending, min_parallel):
             results = simulations()
             opt = optimiser()
@@ -169,7 +190,19 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
             return band_stage(study, sr, labelled, tasks, results, tests, requirements, cache, tuned,
                               backend=backend, jobs=jobs, timings=timings, out_dir=out)
 
-        if study.datasheet is not None and study.unknowns.enabled and backend == "loky" and jobs > 1:
+        if background is not None:
+            # the pool is busy with the bands; the datasheet of the design already recommended
+            # (robust.label above) and the optimum's band run here meanwhile, in this process
+            t = time.perf_counter()
+            if study.datasheet is not None:
+                sheets = datasheets("serial", 1)
+            known = band_simulations(study, opt_tasks, tests, cache, tuned, backend="serial", jobs=1)
+            known.update(background.second())
+            timings["bands_early_s"] = time.perf_counter() - t
+            confirmed, band_files = band_stage(study, sr, labelled, tasks, results, tests, requirements, cache,
+                                               tuned, backend=backend, jobs=jobs, timings=timings, out_dir=out,
+                                               known=known)
+        elif study.datasheet is not None and study.unknowns.enabled and backend == "loky" and jobs > 1:
             # the bands keep the worker pool busy; the datasheet of the design already recommended
             # (robust.label above) runs here meanwhile, in this process, on the core that would idle
             (confirmed, band_files), sheets = overlap(bands, lambda: datasheets("serial", 1))

@@ -39,7 +39,7 @@ from ..unknowns import apply_unknowns, nominal_values
 from .executors import band_one
 from .tasks import Task, bench_tests, code_version, task_key
 
-__all__ = ["tune_tasks", "band_results", "tuning_stage", "band_stage", "add_tuning_columns", "add_band_columns", "robust_verdicts",
+__all__ = ["tune_tasks", "band_results", "band_simulations", "tuning_stage", "band_stage", "add_tuning_columns", "add_band_columns", "robust_verdicts",
            "bands_table", "BAND_METRICS", "GAIN_COLUMNS", "tuning_version"]
 
 #: confirmed.csv columns of the controller: (column, Controller field, display factor from SI)
@@ -172,17 +172,12 @@ def controller_kwargs(rec: dict) -> dict:
     return kw
 
 
-def band_results(study, tasks: list[Task], results: dict, tests, cache, tuned: dict, *, backend: str = "serial",
-                 jobs: int = 1) -> dict:
-    """rank -> :class:`explorer.bands.BandResult` of every design of ``tasks`` (their
-    systems as confirmed, tuned or not); ``results``: the confirmation's records (the nominal
-    point). Empty when ``[unknowns]`` is disabled."""
+def _band_plan(study, tasks: list[Task], tests, tuned: dict):
+    """(labelled tests, per_rank {rank: {"system", "tasks"}}, plan {rank: (unknowns, sample)},
+    todo [(rank, point, label, key, system, test)]) of the bands of ``tasks``' designs."""
     spec = study.unknowns
-    if not spec.enabled:
-        return {}
     labelled = bench_tests(tests)
     version = tuning_version()
-    folder = cache.dir / "bands"
     per_rank: dict = {}
     todo = []
     for t in tasks:
@@ -203,10 +198,27 @@ def band_results(study, tasks: list[Task], results: dict, tests, cache, tuned: d
             for label, test in labelled:
                 key = hashlib.sha256(f"{base[label]}|{vals}".encode()).hexdigest()[:32]
                 todo.append((rank, i, label, key, sys_i, test))
+    return labelled, per_rank, plan, todo
+
+
+def band_simulations(study, tasks: list[Task], tests, cache, tuned: dict, *, backend: str = "serial",
+                     jobs: int = 1, known: dict | None = None) -> dict:
+    """Run (or read from the cache) every band run of ``tasks``' designs; ``{key: record}``, each
+    stored in the cache the moment the batch returns. ``known``: records already in hand (by key).
+    The run calls it early, in the background, as soon as the designs are known, so that the
+    pool does not idle while the optimiser and the confirmation's bookkeeping run here; the band
+    itself (:func:`band_results`) is assembled later from these records."""
+    if not study.unknowns.enabled or not tasks:
+        return {}
+    return _run_band_todo(_band_plan(study, tasks, tests, tuned)[3], cache, backend, jobs, known)
+
+
+def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None) -> dict:
+    folder = cache.dir / "bands"
     recs: dict = {}
     missing = []
     for item in todo:
-        rec = _read(folder / f"{item[3]}.json")
+        rec = (known or {}).get(item[3]) or _read(folder / f"{item[3]}.json")
         if rec is None:
             missing.append(item)
         else:
@@ -220,6 +232,19 @@ def band_results(study, tasks: list[Task], results: dict, tests, cache, tuned: d
         folder.mkdir(parents=True, exist_ok=True)
         write_text_atomic(folder / f"{it[3]}.json", json.dumps(rec, allow_nan=True))
         recs[it[3]] = rec
+    return recs
+
+
+def band_results(study, tasks: list[Task], results: dict, tests, cache, tuned: dict, *, backend: str = "serial",
+                 jobs: int = 1, known: dict | None = None) -> dict:
+    """rank -> :class:`explorer.bands.BandResult` of every design of ``tasks`` (their
+    systems as confirmed, tuned or not); ``results``: the confirmation's records (the nominal
+    point); ``known``: band records already run (:func:`band_simulations`). Empty when
+    ``[unknowns]`` is disabled."""
+    if not study.unknowns.enabled:
+        return {}
+    labelled, per_rank, plan, todo = _band_plan(study, tasks, tests, tuned)
+    recs = _run_band_todo(todo, cache, backend, jobs, known)
     out = {}
     for rank, d in per_rank.items():
         unknowns, sample = plan[rank]
@@ -400,12 +425,14 @@ def tuning_stage(study, tasks: list[Task], tests, requirements, cache, *, backen
 
 
 def band_stage(study, sr, confirmed, tasks: list[Task], results: dict, tests, requirements, cache, tuned: dict, *,
-               backend: str, jobs: int, timings: dict, out_dir) -> tuple[pd.DataFrame, dict]:
+               backend: str, jobs: int, timings: dict, out_dir, known: dict | None = None
+               ) -> tuple[pd.DataFrame, dict]:
     """The bands of every confirmed design and the issue-11 columns of ``confirmed`` (tuning,
     bands, robust verdicts); writes ``bands.csv``; keeps the bands and tuning records in
-    ``sr.extras`` for the report. Returns (confirmed, files written)."""
+    ``sr.extras`` for the report. ``known``: band records run early (:func:`band_simulations`).
+    Returns (confirmed, files written)."""
     t0 = time.perf_counter()
-    bands = band_results(study, tasks, results, tests, cache, tuned, backend=backend, jobs=jobs)
+    bands = band_results(study, tasks, results, tests, cache, tuned, backend=backend, jobs=jobs, known=known)
     timings["bands_s"] = time.perf_counter() - t0
     confirmed = add_tuning_columns(confirmed, tuned)
     confirmed = add_band_columns(confirmed, bands, requirements)
