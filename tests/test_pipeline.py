@@ -224,3 +224,42 @@ def test_cli_maps_png_export(tmp_path):
     # every figure of the report the maps command draws (issue 15): 5 maps, feasibility, Pareto
     assert len(pngs) == 7 and all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
     assert "Traceback" not in r.stderr
+
+
+def test_pool_run_with_early_bands_equals_the_serial_run(tmp_path):
+    """With bands, the loky run starts the pool at once, runs the confirmation and then the bands
+    of the sweep's designs in the background while this process runs the optimiser, the
+    optimum's runs and its band (run.py's early path): the confirmed table and every band equal
+    the serial run's, value for value."""
+    text = (SMALL.replace("[unknowns]\nenabled = false\n", "[unknowns]\nsamples = 2\n")
+            + '[optimise]\nobjective = "stroke_margin"\npoints = 5\n[execution]\nmin_parallel = 0\n')
+    p = tmp_path / "bands.toml"
+    p.write_text(text)
+    study = explorer.load_study(p)
+    out = {}
+    for backend in ("serial", "loky"):
+        res = run_pipeline(study, tmp_path / backend, backend=backend, jobs=2, report=False, progress=False)
+        assert ("bands_early_s" in res.timings) == (backend == "loky")   # only the pool run takes the early path
+        out[backend] = (_numeric(pd.read_csv(tmp_path / backend / "confirmed.csv")),
+                        pd.read_csv(tmp_path / backend / "bands.csv"))
+    assert 0 in set(out["loky"][1]["rank"])        # the optimum's band is there (run in this process)
+    pd.testing.assert_frame_equal(out["serial"][0], out["loky"][0])
+    pd.testing.assert_frame_equal(out["serial"][1], out["loky"][1])
+
+
+def test_background_raises_each_error_where_it_is_waited_for():
+    from explorer.pipeline.executors import Background
+
+    def boom():
+        raise ValueError("second failed")
+
+    b = Background(lambda: 1, boom).start()
+    assert b.first() == 1
+    with pytest.raises(ValueError, match="second failed"):
+        b.second()
+    ran = []
+    b = Background(lambda: 1 / 0, lambda: ran.append(1)).start()
+    with pytest.raises(ZeroDivisionError):
+        b.first()
+    b.join()
+    assert ran == []                               # an error in the first call skips the second
