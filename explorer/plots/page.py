@@ -36,8 +36,9 @@ __all__ = ["page_html", "figure_block", "pack_inline_figures", "packed_plotlyjs"
 
 
 def pack(text: str) -> str:
-    """gzip (level 9) then base64 of ``text``: what the page embeds."""
-    return base64.b64encode(gzip.compress(text.encode("utf-8"), 9, mtime=0)).decode("ascii")
+    """gzip (level 6: level 9 makes the report 0.15 % smaller at 1.4x the time) then base64 of
+    ``text``: what the page embeds."""
+    return base64.b64encode(gzip.compress(text.encode("utf-8"), 6, mtime=0)).decode("ascii")
 
 
 def unpack(b64: str) -> str:
