@@ -822,3 +822,40 @@ def test_numba_cache_is_keyed_on_the_compiled_sources(tmp_path, monkeypatch):
     env = {}
     second = _numba_env.configure_numba_cache(str(pkg), env)
     assert second != first and os.path.isdir(second)
+
+
+@pytest.mark.parametrize("backend", ["serial", "loky"])
+def test_ctrl_c_during_simulations_stops_the_run(tmp_path, backend):
+    """Ctrl-C while simulations run stops ``explorer run`` within seconds, exit status 130 and one
+    line, no traceback. A SIGINT landing in a compiled simulation was lost in numba's boxing of
+    its result and the run carried on to the end (explorer._interrupt); under loky the pool's
+    background batch is cancelled too."""
+    import signal
+    import time
+
+    p = _small(tmp_path, f'[execution]\nbackend = "{backend}"\njobs = 2\nmin_parallel = 0\n'
+                         '[unknowns]\nsamples = 64\n[tuning]\nmode = "fixed"\n')
+    # 3 designs x 2 tests x 65 band points: several seconds of simulations after the first band run
+    p.write_text(p.read_text().replace("top_k = 1", "top_k = 3").replace('steps = ["50 %"]', 'steps = ["50 %", "100 %"]')
+                 .replace("step_repeats = 1", "step_repeats = 3"))
+    out = tmp_path / "o"
+    run = subprocess.Popen([sys.executable, "-m", "explorer.cli", "run", str(p), "--out", str(out)],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and run.poll() is None and not any((out / "cache" / "bands").glob("*.json")):
+            time.sleep(0.02)
+        assert run.poll() is None, "the run ended before its first band run was stored: make it longer"
+        time.sleep(0.3)                      # inside the bands' simulations now
+        t = time.monotonic()
+        run.send_signal(signal.SIGINT)
+        stdout, stderr = run.communicate(timeout=30)
+        took = time.monotonic() - t
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 130, (run.returncode, stderr[-2000:])
+    assert took < 10, took
+    assert "interrupted" in stderr and "Traceback" not in stderr, stderr[-2000:]
+    assert not (out / "ranked.csv").exists()                        # it stopped: no outputs written

@@ -16,6 +16,7 @@ import argparse
 import importlib
 import sys
 
+from .._interrupt import install as install_interrupt
 from ..errors import (EXIT_INTERRUPTED, EXIT_NO_FEASIBLE_DESIGN, EXIT_OK, EXIT_SIMULATIONS_FAILED,
                       EXIT_USER_ERROR, ExplorerError)
 
@@ -63,6 +64,7 @@ def main(argv=None) -> int:
     cmd = _command(argv)
     parser = build_parser([cmd] if cmd in COMMANDS else ())
     args = parser.parse_args(argv)
+    install_interrupt()   # Ctrl-C also during a compiled simulation (explorer._interrupt)
     try:
         return int(args.func(args) or 0)
     except ExplorerError as exc:

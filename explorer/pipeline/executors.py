@@ -25,7 +25,7 @@ from ..transient.paper import paper_system
 from .cache import Cache
 from .tasks import Task, simulate_task
 
-__all__ = ["run_tasks", "runs_in_process", "Progress", "prewarm", "overlap", "band_one", "Background"]
+__all__ = ["run_tasks", "runs_in_process", "Progress", "prewarm", "band_one", "Background", "STOP_CHUNK"]
 
 
 def _run_one(task: Task, hist_dir: Path | None = None):
@@ -73,13 +73,16 @@ class Progress:
             sys.stderr.flush()
 
 def run_tasks(tasks: list[Task], cache: Cache, *, backend: str = "loky", jobs: int = 2,
-              scheduler: str | None = None, progress: bool | None = None, min_parallel: int = 0) -> dict:
+              scheduler: str | None = None, progress: bool | None = None, min_parallel: int = 0,
+              stop: threading.Event | None = None) -> dict:
     """Run the tasks not in the cache, storing each result as it arrives; return key -> record.
 
     backend: "serial" (in this process), "loky" (joblib's process pool, ``jobs`` workers) or
     "dask" (joblib's dask backend on a dask.distributed cluster: ``scheduler`` address, or a
     LocalCluster of ``jobs`` single-threaded workers when none is given). Under "loky", fewer
-    than ``min_parallel`` tasks to run go serial (results are identical either way).
+    than ``min_parallel`` tasks to run go serial (results are identical either way). ``stop``
+    (a threading.Event, serial and loky): once set, no further task is started; those finished
+    are stored and returned.
     """
     todo, results = [], {}
     seen = set()
@@ -103,12 +106,19 @@ def run_tasks(tasks: list[Task], cache: Cache, *, backend: str = "loky", jobs: i
             pass
         elif runs_in_process(backend, jobs, len(todo), min_parallel):
             for t in todo:
+                if stop is not None and stop.is_set():
+                    break
                 store(*_run_one(t, cache.hist))
         elif backend == "loky":
-            gen = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered", **loky_kwargs())(
-                delayed(_run_one)(t, cache.hist) for t in todo)
-            for key, rec in gen:
-                store(key, rec)
+            # with ``stop``, in chunks (see STOP_CHUNK); each result is stored as it arrives
+            step = STOP_CHUNK if stop is not None else max(1, len(todo))
+            for i in range(0, len(todo), step):
+                if stop is not None and stop.is_set():
+                    break
+                gen = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered", **loky_kwargs())(
+                    delayed(_run_one)(t, cache.hist) for t in todo[i:i + step])
+                for key, rec in gen:
+                    store(key, rec)
         elif backend == "dask":
             # a LocalCluster shares this file system; a remote one returns the histories
             _run_dask(todo, store, jobs, scheduler, None if scheduler else cache.hist)
@@ -179,29 +189,48 @@ def prewarm(backend: str, jobs: int):
     thread.start()
     return thread
 
+#: simulations per joblib batch of work that a stop event can end (Ctrl-C): the batch in flight
+#: ends normally (a second or two of the pool's time), the next one is not started; aborting
+#: a joblib batch from another thread races its own callbacks, which print tracebacks
+STOP_CHUNK = 128
+
+
 class Background:
     """Two calls run one after the other in a thread: ``first()`` waits for the first one's
     value (the second one may still be running), ``second()`` for the second one's. An
     exception in either is raised by the call that waits for it (one in the first skips the
-    second)."""
+    second). :meth:`cancel` sets :attr:`stop`, which the calls may be given to stop early;
+    once it is set the second call does not start.
 
-    def __init__(self, first, second):
+    Every wait is on an Event, never ``Thread.join()``: a join that Ctrl-C interrupts in
+    Python 3.11 leaves the thread marked as stopped while it still runs (CPython gh-90882), and
+    the cancel that follows would then not wait for it."""
+
+    def __init__(self, first, second, stop: threading.Event | None = None):
         self._calls = (first, second)
+        self.stop = stop if stop is not None else threading.Event()
         self._box: dict = {}
         self._first_done = threading.Event()
+        self._done = threading.Event()
         self._thread = threading.Thread(target=self._run, name="explorer-background", daemon=True)
 
     def _run(self):
-        for i, call in enumerate(self._calls):
-            try:
-                self._box[i] = call()
-            except BaseException as exc:  # re-raised in the waiting thread
-                self._box[f"error{i}"] = exc
-                self._first_done.set()
-                return
-            finally:
-                if i == 0:
-                    self._first_done.set()
+        try:
+            for i, call in enumerate(self._calls):
+                if i == 1 and self.stop.is_set():   # cancelled after the first call
+                    self._box[1] = {}
+                    return
+                try:
+                    self._box[i] = call()
+                except BaseException as exc:  # re-raised in the waiting thread
+                    self._box[f"error{i}"] = exc
+                    return
+                finally:
+                    if i == 0:
+                        self._first_done.set()
+        finally:
+            self._first_done.set()
+            self._done.set()
 
     def start(self) -> "Background":
         self._thread.start()
@@ -210,39 +239,23 @@ class Background:
     def first(self):
         self._first_done.wait()
         if "error0" in self._box:
-            self._thread.join()
+            self._done.wait()
             raise self._box["error0"]
         return self._box[0]
 
-    def join(self) -> None:
-        """Wait for both calls (their errors are kept for :meth:`first` and :meth:`second`)."""
-        if self._thread.is_alive():
-            self._thread.join()
+    def join(self, timeout: float | None = None) -> bool:
+        """Wait for both calls (their errors are kept for :meth:`first` and :meth:`second`);
+        whether they have ended."""
+        return self._done.wait(timeout)
+
+    def cancel(self, timeout: float = 30.0) -> None:
+        """Set :attr:`stop` (the calls given it start nothing more) and wait up to ``timeout`` s."""
+        self.stop.set()
+        self._done.wait(timeout)
 
     def second(self):
-        self._thread.join()
+        self._done.wait()
         for key in ("error0", "error1"):
             if key in self._box:
                 raise self._box[key]
         return self._box[1]
-
-def overlap(background, foreground):
-    """Run ``background()`` in a thread while ``foreground()`` runs here; both results, or the
-    first exception raised."""
-    box: dict = {}
-
-    def target():
-        try:
-            box["value"] = background()
-        except BaseException as exc:  # re-raised in the caller's thread
-            box["error"] = exc
-
-    thread = threading.Thread(target=target, name="explorer-simulations", daemon=True)
-    thread.start()
-    try:
-        fg = foreground()
-    finally:
-        thread.join()
-    if "error" in box:
-        raise box["error"]
-    return box["value"], fg

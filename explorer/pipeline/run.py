@@ -8,6 +8,7 @@ metrics against ``[requirements]`` and writes ``ranked.csv`` (confirmed designs 
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +25,7 @@ from ..study.requirements import study_requirements
 from ..study.tests import resolve_tests
 from .confirm import confirm, confirm_verdicts, final_ranking
 from .datasheet import run_datasheets
-from .executors import Background, overlap, prewarm, run_tasks, runs_in_process
+from .executors import Background, prewarm, run_tasks, runs_in_process
 from .memo import cached_optimise, cached_report
 from .report import write_run_report
 from .robust import robust_stage
@@ -71,9 +72,16 @@ def run_pipeline(study, out_dir, *, backend: str | None = None, jobs: int | None
         try:
             return _run_pipeline(study, out_dir, backend=backend, jobs=jobs, scheduler=scheduler,
                                  confirm_top=confirm_top, progress=progress, report=report, threads=threads)
-        finally:
+        except KeyboardInterrupt:
+            # Ctrl-C: the background starts no further simulation and stops once the ones running
+            # return (milliseconds); what it stored are finished, atomically written records
+            for thread in threads:
+                thread.cancel()
+            raise
+        except BaseException:
             for thread in threads:   # after an error here: no write into out_dir once the lock is gone
                 thread.join()
+            raise
 
 
 def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, progress, report,
@@ -114,13 +122,15 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
 
     timings["sweep_rank_s"] = time.perf_counter() - t0
 
+    stop = threading.Event()   # set on Ctrl-C: background work starts no further simulation
+
     def simulations():
         if warm is not None:
             warm.join()
         t = time.perf_counter()
         try:
             return run_tasks(tasks, cache, backend=backend, jobs=jobs, scheduler=scheduler, progress=progress,
-                             min_parallel=min_parallel)
+                             min_parallel=min_parallel, stop=stop)
         finally:
             timings["simulations_s"] = time.perf_counter() - t
 
@@ -141,7 +151,8 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
     if early:
         first_tasks, first_tuned = list(tasks), dict(tuned)
         background = Background(simulations, lambda: band_simulations(study, first_tasks, tests, cache, first_tuned,
-                                                                      backend=backend, jobs=jobs))
+                                                                      backend=backend, jobs=jobs, stop=stop),
+                                stop=stop)
         threads.append(background.start())
         if study.optimise is not None:
             opt = optimiser()
@@ -153,7 +164,10 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
             opt = optimiser()
         else:
             # the simulations run in worker processes; the optimiser runs here meanwhile
-            results, opt = overlap(simulations, optimiser)
+            sims = Background(simulations, dict, stop=stop)
+            threads.append(sims.start())
+            opt = optimiser()
+            results = sims.first()
         sr.extras["pareto"] = opt.pareto
     else:
         results = simulations()
@@ -205,7 +219,13 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
         elif study.datasheet is not None and study.unknowns.enabled and backend == "loky" and jobs > 1:
             # the bands keep the worker pool busy; the datasheet of the design already recommended
             # (robust.label above) runs here meanwhile, in this process, on the core that would idle
-            (confirmed, band_files), sheets = overlap(bands, lambda: datasheets("serial", 1))
+            band_runs = Background(dict, lambda: band_simulations(study, tasks, tests, cache, tuned, backend=backend,
+                                                                  jobs=jobs, stop=stop), stop=stop)
+            threads.append(band_runs.start())
+            sheets = datasheets("serial", 1)
+            confirmed, band_files = band_stage(study, sr, labelled, tasks, results, tests, requirements, cache,
+                                               tuned, backend=backend, jobs=jobs, timings=timings, out_dir=out,
+                                               known=band_runs.second())
         else:
             confirmed, band_files = bands()
     final = final_ranking(ranked, confirmed)

@@ -36,7 +36,7 @@ from ..bands import band_from_runs, sample_unknowns
 from ..transient import StepTest
 from ..tuning import GAINS, TuningSpec, step_tests, tune_system
 from ..unknowns import apply_unknowns, nominal_values
-from .executors import band_one
+from .executors import STOP_CHUNK, band_one
 from .tasks import Task, bench_tests, code_version, task_key
 
 __all__ = ["tune_tasks", "band_results", "band_simulations", "tuning_stage", "band_stage", "add_tuning_columns", "add_band_columns", "robust_verdicts",
@@ -202,18 +202,19 @@ def _band_plan(study, tasks: list[Task], tests, tuned: dict):
 
 
 def band_simulations(study, tasks: list[Task], tests, cache, tuned: dict, *, backend: str = "serial",
-                     jobs: int = 1, known: dict | None = None) -> dict:
+                     jobs: int = 1, known: dict | None = None, stop=None) -> dict:
     """Run (or read from the cache) every band run of ``tasks``' designs; ``{key: record}``, each
-    stored in the cache the moment the batch returns. ``known``: records already in hand (by key).
+    stored in the cache the moment it returns. ``known``: records already in hand (by key).
+    ``stop``: a threading.Event; once set, no further run is started (those finished are kept).
     The run calls it early, in the background, as soon as the designs are known, so that the
     pool does not idle while the optimiser and the confirmation's bookkeeping run here; the band
     itself (:func:`band_results`) is assembled later from these records."""
     if not study.unknowns.enabled or not tasks:
         return {}
-    return _run_band_todo(_band_plan(study, tasks, tests, tuned)[3], cache, backend, jobs, known)
+    return _run_band_todo(_band_plan(study, tasks, tests, tuned)[3], cache, backend, jobs, known, stop)
 
 
-def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None) -> dict:
+def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None, stop=None) -> dict:
     folder = cache.dir / "bands"
     recs: dict = {}
     missing = []
@@ -223,15 +224,29 @@ def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None) -> 
             missing.append(item)
         else:
             recs[item[3]] = rec
-    if _parallel(backend, jobs, len(missing)):
-        outs = Parallel(n_jobs=jobs, backend="loky", batch_size=4, **loky_kwargs())(
-            delayed(band_one)(it[4], it[5]) for it in missing)
-    else:
-        outs = [band_one(it[4], it[5]) for it in missing]
-    for it, rec in zip(missing, outs):
+
+    def store(it, rec):
         folder.mkdir(parents=True, exist_ok=True)
         write_text_atomic(folder / f"{it[3]}.json", json.dumps(rec, allow_nan=True))
         recs[it[3]] = rec
+
+    if _parallel(backend, jobs, len(missing)):
+        # with ``stop``, in chunks: a chunk ends normally and the next one is not started (aborting
+        # a joblib batch from outside races its own callbacks and prints their tracebacks)
+        step = STOP_CHUNK if stop is not None else max(1, len(missing))
+        for i in range(0, len(missing), step):
+            if stop is not None and stop.is_set():
+                break
+            part = missing[i:i + step]
+            outs = Parallel(n_jobs=jobs, backend="loky", batch_size=4, **loky_kwargs())(
+                delayed(band_one)(it[4], it[5]) for it in part)
+            for it, rec in zip(part, outs):
+                store(it, rec)
+    else:
+        for it in missing:
+            if stop is not None and stop.is_set():
+                break
+            store(it, band_one(it[4], it[5]))
     return recs
 
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numba import njit
 
+from explorer._interrupt import check as check_interrupt
 from explorer.params import Bender, MainStage, Oil, OperatingPoint
 from explorer.transient import model as M
 from explorer.transient.benches import SineTest, StepTest, as_test
@@ -466,6 +467,7 @@ def simulate(system: TransientSystem, test, *, solver: Solver | None = None) -> 
     if status == 0 and not success:
         message = "The solution became non-finite."
     aux = _aux_history(t_out, Y, prm, dem) if success else np.full((t_out.size, M.NAUX), np.nan)   # success: Y finite
+    check_interrupt()   # a Ctrl-C during the compiled calls is lost in numba's boxing (explorer._interrupt)
     stats = {"n_steps": int(st[1]), "n_rejected": int(st[2]), "n_rhs": int(st[3]), "n_jacobian": int(st[4]),
              "wall_s": wall, "method": s.method}
     result = TransientResult(success, message, {}, params, units, t_out, Y, aux, stats, test, system)
