@@ -18,15 +18,17 @@ from __future__ import annotations
 import signal
 import threading
 
-__all__ = ["install", "check", "pending"]
+__all__ = ["install", "check", "pending", "forget"]
 
 _received = threading.Event()
 
 
 def install() -> None:
-    """Record SIGINT before its handler runs (main thread only; a no-op elsewhere)."""
+    """Record SIGINT before its handler runs (main thread only; a no-op elsewhere). Forgets a
+    SIGINT recorded before (``explorer.cli.main`` called again in the same process)."""
     if threading.current_thread() is not threading.main_thread():
         return
+    _received.clear()
     previous = signal.getsignal(signal.SIGINT)
     if previous in (signal.SIG_IGN, None) or getattr(previous, "_explorer_records", False):
         return   # ignored on purpose (a background job), or installed already
@@ -39,6 +41,11 @@ def install() -> None:
 
     handler._explorer_records = True
     signal.signal(signal.SIGINT, handler)
+
+
+def forget() -> None:
+    """Forget a recorded SIGINT (once the interrupt has been handled)."""
+    _received.clear()
 
 
 def pending() -> bool:

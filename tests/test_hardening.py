@@ -859,3 +859,30 @@ def test_ctrl_c_during_simulations_stops_the_run(tmp_path, backend):
     assert took < 10, took
     assert "interrupted" in stderr and "Traceback" not in stderr, stderr[-2000:]
     assert not (out / "ranked.csv").exists()                        # it stopped: no outputs written
+
+
+def test_a_handled_ctrl_c_is_forgotten(capsys):
+    """The recorded SIGINT (explorer._interrupt) makes every later simulation raise until it is
+    handled; the command line forgets it once it has reported the interrupt, so that a later
+    call in the same process (these tests, a notebook) runs normally."""
+    import signal
+
+    from explorer import _interrupt
+    from explorer.cli.main import main
+
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        _interrupt.install()
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):   # the handler runs at the next bytecode
+                pass
+        assert _interrupt.pending()
+        with pytest.raises(KeyboardInterrupt):
+            _interrupt.check()
+        assert main(["catalog"]) == 0   # a new command forgets what was recorded before it
+        assert not _interrupt.pending()
+        _interrupt.check()               # no longer raises
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        _interrupt.forget()

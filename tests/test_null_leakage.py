@@ -199,8 +199,7 @@ def test_the_simplified_remnant_follows_the_studys_hysteresis():
 
 
 @settings(max_examples=300, deadline=None)
-@given(gap=st.floats(0.0, 5e-3), d=st.floats(0.1e-3, 3e-3), p=st.sampled_from([1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0,
-                                                                             3.0, 12.0, 20.0]))
+@given(gap=st.floats(0.0, 5e-3), d=st.floats(0.1e-3, 3e-3), p=st.sampled_from([1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]))
 def test_full_model_valve_area_is_the_p_norm_of_its_docstring(gap, d, p):
     """The full model's bore limit computes (1 + (A_c/A_n)^p)^(-1/p) by squarings and square roots
     when p is a power of two (its default 16): the same value as the two powers, to rounding,

@@ -231,8 +231,11 @@ def test_pool_run_with_early_bands_equals_the_serial_run(tmp_path):
     of the sweep's designs in the background while this process runs the optimiser, the
     optimum's runs and its band (run.py's early path): the confirmed table and every band equal
     the serial run's, value for value."""
-    text = (SMALL.replace("[unknowns]\nenabled = false\n", "[unknowns]\nsamples = 2\n")
-            + '[optimise]\nobjective = "stroke_margin"\npoints = 5\n[execution]\nmin_parallel = 0\n')
+    # 64 sample points: 2 sweep designs and a reference x 2 tests x 64 = 384 band runs, three
+    # batches of STOP_CHUNK in the pool; the optimum's band runs here
+    text = (SMALL.replace("[unknowns]\nenabled = false\n", "[unknowns]\nsamples = 64\n")
+            + '[optimise]\nobjective = "stroke_margin"\npoints = 5\n[execution]\nmin_parallel = 0\n'
+            + '[[reference_designs]]\nname = "paper"\nA_r0 = "0.1 mm^2"\nd = "1 mm"\nbender = "CMBR08"\n')
     p = tmp_path / "bands.toml"
     p.write_text(text)
     study = explorer.load_study(p)
@@ -242,7 +245,7 @@ def test_pool_run_with_early_bands_equals_the_serial_run(tmp_path):
         assert ("bands_early_s" in res.timings) == (backend == "loky")   # only the pool run takes the early path
         out[backend] = (_numeric(pd.read_csv(tmp_path / backend / "confirmed.csv")),
                         pd.read_csv(tmp_path / backend / "bands.csv"))
-    assert 0 in set(out["loky"][1]["rank"])        # the optimum's band is there (run in this process)
+    assert {0, -1} <= set(out["loky"][1]["rank"])  # the optimum's band (run here) and the reference's
     pd.testing.assert_frame_equal(out["serial"][0], out["loky"][0])
     pd.testing.assert_frame_equal(out["serial"][1], out["loky"][1])
 

@@ -219,7 +219,7 @@ def test_no_requirement_in_force_is_unchecked_never_pass(tmp_path):
 def test_reference_designs_have_the_same_source_in_confirmed_and_requirements_csv():
     """requirements.csv labelled a [[reference_designs]] row (negative rank) ``source = sweep``
     while confirmed.csv said ``reference``: one rule (confirm.design_source) for both."""
-    from explorer.pipeline.confirm import confirm, confirm_verdicts, design_source
+    from explorer.pipeline.confirmation import confirm, confirm_verdicts, design_source
     from explorer.pipeline.robust import REFERENCE_SOURCE
     from explorer.pipeline.tasks import OPTIMUM_RANK, Task
 
@@ -242,7 +242,7 @@ def test_reference_designs_have_the_same_source_in_confirmed_and_requirements_cs
 def test_threshold_is_rounded_to_the_resolution_of_its_bisection():
     """confirmed.csv printed the threshold to 8 digits (54.06227418 um); the bisection's bracket
     is a few um wide, so the digits below its width are noise."""
-    from explorer.pipeline.confirm import bracket_rounded
+    from explorer.pipeline.confirmation import bracket_rounded
 
     assert bracket_rounded(54.06227418, 51.50253) == (54.0, 52.0)
     assert bracket_rounded(1.0, 0.0) == (1.0, 0.0)                   # the lowest step resolved

@@ -16,7 +16,7 @@ import argparse
 import importlib
 import sys
 
-from .._interrupt import install as install_interrupt
+from .._interrupt import forget as forget_interrupt, install as install_interrupt
 from ..errors import (EXIT_INTERRUPTED, EXIT_NO_FEASIBLE_DESIGN, EXIT_OK, EXIT_SIMULATIONS_FAILED,
                       EXIT_USER_ERROR, ExplorerError)
 
@@ -74,5 +74,6 @@ def main(argv=None) -> int:
         sys.stderr.close()
         return EXIT_OK
     except KeyboardInterrupt:
+        forget_interrupt()   # handled: a later call in this process (tests, a notebook) runs normally
         print(f"explorer {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -4,7 +4,7 @@
     cache.py      cache/<key>.json and histories/<key>.npz, written atomically; load_history
     executors.py  where simulations run (serial, loky, dask) and the progress bar
     checks.py     the [requirements] checks of one confirmed design
-    confirm.py    the confirmation table and the final ranking
+    confirmation.py  the confirmation table and the final ranking
     report.py     report.html of a run (explorer.plots.report)
     run.py        run_pipeline: sweep, rank, confirm, optimise, write every output
 
@@ -27,7 +27,7 @@ _WHERE = {
     "resolved_study_json": "explorer.study",
     "Cache": ".cache", "load_history": ".cache",
     "design_status": ".checks", "design_verdicts": ".checks", "failed_requirements": ".checks",
-    "confirm": ".confirm", "confirm_verdicts": ".confirm", "final_ranking": ".confirm",
+    "confirm": ".confirmation", "confirm_verdicts": ".confirmation", "final_ranking": ".confirmation",
     "Progress": ".executors", "run_tasks": ".executors", "runs_in_process": ".executors",
     "REPORT_POINTS": ".report", "REPORT_TRANSIENTS": ".report", "write_run_report": ".report",
     "PipelineResult": ".run", "run_pipeline": ".run",

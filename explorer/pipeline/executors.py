@@ -248,8 +248,9 @@ class Background:
         whether they have ended."""
         return self._done.wait(timeout)
 
-    def cancel(self, timeout: float = 30.0) -> None:
-        """Set :attr:`stop` (the calls given it start nothing more) and wait up to ``timeout`` s."""
+    def cancel(self, timeout: float | None = 30.0) -> None:
+        """Set :attr:`stop` (the calls given it start nothing more) and wait up to ``timeout`` s
+        (None: until they end)."""
         self.stop.set()
         self._done.wait(timeout)
 

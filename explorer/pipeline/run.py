@@ -23,7 +23,7 @@ from ..study.execution import resolve_scheduler
 from .cache import Cache
 from ..study.requirements import study_requirements
 from ..study.tests import resolve_tests
-from .confirm import confirm, confirm_verdicts, final_ranking
+from .confirmation import confirm, confirm_verdicts, final_ranking
 from .datasheet import run_datasheets
 from .executors import Background, prewarm, run_tasks, runs_in_process
 from .memo import cached_optimise, cached_report
@@ -73,14 +73,16 @@ def run_pipeline(study, out_dir, *, backend: str | None = None, jobs: int | None
             return _run_pipeline(study, out_dir, backend=backend, jobs=jobs, scheduler=scheduler,
                                  confirm_top=confirm_top, progress=progress, report=report, threads=threads)
         except KeyboardInterrupt:
-            # Ctrl-C: the background starts no further simulation and stops once the ones running
-            # return (milliseconds); what it stored are finished, atomically written records
+            # Ctrl-C: the background starts no further batch of simulations and ends with the one
+            # in flight (up to STOP_CHUNK runs: a second or two on the paper study); after 30 s the
+            # run stops anyway: what the batch still stores are finished, atomically written,
+            # content-keyed cache records
             for thread in threads:
-                thread.cancel()
+                thread.cancel(timeout=30.0)
             raise
         except BaseException:
-            for thread in threads:   # after an error here: no write into out_dir once the lock is gone
-                thread.join()
+            for thread in threads:   # after an error: stop the background, then no write into out_dir
+                thread.cancel(timeout=None)    # once the lock is gone (the batch in flight ends first)
             raise
 
 
