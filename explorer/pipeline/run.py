@@ -206,28 +206,26 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
             return band_stage(study, sr, labelled, tasks, results, tests, requirements, cache, tuned,
                               backend=backend, jobs=jobs, timings=timings, out_dir=out)
 
+        here: list = opt_tasks   # band runs made in this process (the early path: the optimum's)
+        if background is None and study.datasheet is not None and study.unknowns.enabled and backend == "loky" \
+                and jobs > 1:
+            # not the early path (e.g. a rerun into a partly filled cache): the pool starts the bands now
+            background = Background(dict, lambda: band_simulations(study, tasks, tests, cache, tuned,
+                                                                   backend=backend, jobs=jobs, stop=stop), stop=stop)
+            threads.append(background.start())
+            here = []
         if background is not None:
             # the pool is busy with the bands; the datasheet of the design already recommended
-            # (robust.label above) and the optimum's band run here meanwhile, in this process
+            # (robust.label above) and the band runs left to this process run here meanwhile
             t = time.perf_counter()
             if study.datasheet is not None:
                 sheets = datasheets("serial", 1)
-            known = band_simulations(study, opt_tasks, tests, cache, tuned, backend="serial", jobs=1)
+            known = band_simulations(study, here, tests, cache, tuned, backend="serial", jobs=1)
             known.update(background.second())
             timings["bands_early_s"] = time.perf_counter() - t
             confirmed, band_files = band_stage(study, sr, labelled, tasks, results, tests, requirements, cache,
                                                tuned, backend=backend, jobs=jobs, timings=timings, out_dir=out,
                                                known=known)
-        elif study.datasheet is not None and study.unknowns.enabled and backend == "loky" and jobs > 1:
-            # the bands keep the worker pool busy; the datasheet of the design already recommended
-            # (robust.label above) runs here meanwhile, in this process, on the core that would idle
-            band_runs = Background(dict, lambda: band_simulations(study, tasks, tests, cache, tuned, backend=backend,
-                                                                  jobs=jobs, stop=stop), stop=stop)
-            threads.append(band_runs.start())
-            sheets = datasheets("serial", 1)
-            confirmed, band_files = band_stage(study, sr, labelled, tasks, results, tests, requirements, cache,
-                                               tuned, backend=backend, jobs=jobs, timings=timings, out_dir=out,
-                                               known=band_runs.second())
         else:
             confirmed, band_files = bands()
     final = final_ranking(ranked, confirmed)
