@@ -264,5 +264,6 @@ def test_background_raises_each_error_where_it_is_waited_for():
     b = Background(lambda: 1 / 0, lambda: ran.append(1)).start()
     with pytest.raises(ZeroDivisionError):
         b.first()
-    b.join()
+    with pytest.raises(ZeroDivisionError):
+        b.second()                                 # waits for the thread: the first call's error again
     assert ran == []                               # an error in the first call skips the second

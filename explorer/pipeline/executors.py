@@ -25,7 +25,7 @@ from ..transient.paper import paper_system
 from .cache import Cache
 from .tasks import Task, simulate_task
 
-__all__ = ["run_tasks", "runs_in_process", "Progress", "prewarm", "band_one", "Background", "STOP_CHUNK"]
+__all__ = ["run_tasks", "runs_in_process", "Progress", "prewarm", "band_one", "Background", "STOP_CHUNK", "stoppable_batches"]
 
 
 def _run_one(task: Task, hist_dir: Path | None = None):
@@ -110,13 +110,9 @@ def run_tasks(tasks: list[Task], cache: Cache, *, backend: str = "loky", jobs: i
                     break
                 store(*_run_one(t, cache.hist))
         elif backend == "loky":
-            # with ``stop``, in chunks (see STOP_CHUNK); each result is stored as it arrives
-            step = STOP_CHUNK if stop is not None else max(1, len(todo))
-            for i in range(0, len(todo), step):
-                if stop is not None and stop.is_set():
-                    break
+            for part in stoppable_batches(todo, stop):   # each result is stored as it arrives
                 gen = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered", **loky_kwargs())(
-                    delayed(_run_one)(t, cache.hist) for t in todo[i:i + step])
+                    delayed(_run_one)(t, cache.hist) for t in part)
                 for key, rec in gen:
                     store(key, rec)
         elif backend == "dask":
@@ -167,10 +163,14 @@ def _warm_worker() -> int:
     try:
         os.makedirs(folder, exist_ok=True)
         lock = FileLock(os.path.join(folder, "explorer-warm.lock"), timeout=120)
-        with lock:
-            simulate(paper_system(), StepTest(step=1e-4, hold_time=1e-4, zero_time=1e-4))
+        lock.acquire()
     except OSError:   # no lock to be had: compile unlocked (warming is an optimisation only)
+        lock = None
+    try:
         simulate(paper_system(), StepTest(step=1e-4, hold_time=1e-4, zero_time=1e-4))
+    finally:
+        if lock is not None:
+            lock.release()
     return os.getpid()
 
 def prewarm(backend: str, jobs: int):
@@ -195,9 +195,20 @@ def prewarm(backend: str, jobs: int):
 STOP_CHUNK = 128
 
 
+def stoppable_batches(items: list, stop: threading.Event | None):
+    """``items`` in batches of :data:`STOP_CHUNK` while ``stop`` is not set (all at once without
+    a stop event): one joblib call per batch, so that a stop ends the work between two calls."""
+    step = STOP_CHUNK if stop is not None else max(1, len(items))
+    for i in range(0, len(items), step):
+        if stop is not None and stop.is_set():
+            return
+        yield items[i:i + step]
+
+
 class Background:
-    """Two calls run one after the other in a thread: ``first()`` waits for the first one's
-    value (the second one may still be running), ``second()`` for the second one's. An
+    """Two calls run one after the other in a thread (the second by default returns ``{}``):
+    ``first()`` waits for the first one's value (the second one may still be running),
+    ``second()`` for the second one's. An
     exception in either is raised by the call that waits for it (one in the first skips the
     second). :meth:`cancel` sets :attr:`stop`, which the calls may be given to stop early;
     once it is set the second call does not start.
@@ -206,7 +217,7 @@ class Background:
     Python 3.11 leaves the thread marked as stopped while it still runs (CPython gh-90882), and
     the cancel that follows would then not wait for it."""
 
-    def __init__(self, first, second, stop: threading.Event | None = None):
+    def __init__(self, first, second=dict, stop: threading.Event | None = None):
         self._calls = (first, second)
         self.stop = stop if stop is not None else threading.Event()
         self._box: dict = {}
@@ -242,11 +253,6 @@ class Background:
             self._done.wait()
             raise self._box["error0"]
         return self._box[0]
-
-    def join(self, timeout: float | None = None) -> bool:
-        """Wait for both calls (their errors are kept for :meth:`first` and :meth:`second`);
-        whether they have ended."""
-        return self._done.wait(timeout)
 
     def cancel(self, timeout: float | None = 30.0) -> None:
         """Set :attr:`stop` (the calls given it start nothing more) and wait up to ``timeout`` s

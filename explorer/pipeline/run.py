@@ -166,7 +166,7 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
             opt = optimiser()
         else:
             # the simulations run in worker processes; the optimiser runs here meanwhile
-            sims = Background(simulations, dict, stop=stop)
+            sims = Background(simulations, stop=stop)
             threads.append(sims.start())
             opt = optimiser()
             results = sims.first()
@@ -200,18 +200,14 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
         verdicts = confirm_verdicts(lookup, results, tasks, requirements, optimum=optimum)
         if robust is not None:
             confirmed = robust.label(confirmed)
-        labelled = confirmed
-
-        def bands():   # issue 11: tuned gains, metric bands over the unknowns, robust verdicts; bands.csv
-            return band_stage(study, sr, labelled, tasks, results, tests, requirements, cache, tuned,
-                              backend=backend, jobs=jobs, timings=timings, out_dir=out)
-
+        known = None   # band runs made beside this process, when the pool runs them
         here: list = opt_tasks   # band runs made in this process (the early path: the optimum's)
         if background is None and study.datasheet is not None and study.unknowns.enabled and backend == "loky" \
                 and jobs > 1:
             # not the early path (e.g. a rerun into a partly filled cache): the pool starts the bands now
-            background = Background(dict, lambda: band_simulations(study, tasks, tests, cache, tuned,
-                                                                   backend=backend, jobs=jobs, stop=stop), stop=stop)
+            background = Background(lambda: None, lambda: band_simulations(study, tasks, tests, cache, tuned,
+                                                                           backend=backend, jobs=jobs, stop=stop),
+                                    stop=stop)
             threads.append(background.start())
             here = []
         if background is not None:
@@ -223,11 +219,9 @@ def _run_pipeline(study, out_dir, *, backend, jobs, scheduler, confirm_top, prog
             known = band_simulations(study, here, tests, cache, tuned, backend="serial", jobs=1)
             known.update(background.second())
             timings["bands_early_s"] = time.perf_counter() - t
-            confirmed, band_files = band_stage(study, sr, labelled, tasks, results, tests, requirements, cache,
-                                               tuned, backend=backend, jobs=jobs, timings=timings, out_dir=out,
-                                               known=known)
-        else:
-            confirmed, band_files = bands()
+        # issue 11: tuned gains, metric bands over the unknowns, robust verdicts; bands.csv
+        confirmed, band_files = band_stage(study, sr, confirmed, tasks, results, tests, requirements, cache, tuned,
+                                           backend=backend, jobs=jobs, timings=timings, out_dir=out, known=known)
     final = final_ranking(ranked, confirmed)
     files = {"ranked": out / "ranked.csv", "study": out / "study.json"}
     if confirmed is not None:

@@ -36,7 +36,7 @@ from ..bands import band_from_runs, sample_unknowns
 from ..transient import StepTest
 from ..tuning import GAINS, TuningSpec, step_tests, tune_system
 from ..unknowns import apply_unknowns, nominal_values
-from .executors import STOP_CHUNK, band_one
+from .executors import band_one, stoppable_batches
 from .tasks import Task, bench_tests, code_version, task_key
 
 __all__ = ["tune_tasks", "band_results", "band_simulations", "tuning_stage", "band_stage", "add_tuning_columns", "add_band_columns", "robust_verdicts",
@@ -231,13 +231,7 @@ def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None, sto
         recs[it[3]] = rec
 
     if _parallel(backend, jobs, len(missing)):
-        # with ``stop``, in chunks: a chunk ends normally and the next one is not started (aborting
-        # a joblib batch from outside races its own callbacks and prints their tracebacks)
-        step = STOP_CHUNK if stop is not None else max(1, len(missing))
-        for i in range(0, len(missing), step):
-            if stop is not None and stop.is_set():
-                break
-            part = missing[i:i + step]
+        for part in stoppable_batches(missing, stop):
             outs = Parallel(n_jobs=jobs, backend="loky", batch_size=4, **loky_kwargs())(
                 delayed(band_one)(it[4], it[5]) for it in part)
             for it, rec in zip(part, outs):
