@@ -15,10 +15,10 @@ import argparse
 import time
 from pathlib import Path
 
-from explorer.calibration import calibrate, design_system
-from explorer.caldata import load_calibration
-from explorer.study import load_study
-from explorer.transient import simulate
+from explorer.analysis.calibration.fitting import calibrate, design_system
+from explorer.inputs.calibration_file import load_calibration
+from explorer.inputs.study import load_study
+from explorer.physics.transient import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,7 +30,7 @@ def main() -> None:
     study = load_study(ROOT / "studies" / "paper.toml")
     spec = load_calibration(ROOT / "studies" / "calibration" / "paper_rig.toml", study)
     system = design_system(study, spec.design)
-    for t in spec.data.tests.values():          # compile and warm up
+    for t in spec.data.tests.values():  # compile and warm up
         simulate(system, t)
     t0 = time.perf_counter()
     reps = 3
@@ -46,8 +46,10 @@ def main() -> None:
         res = calibrate(study, spec, jobs=jobs, **kw)
         wall = time.perf_counter() - t0
         rows.append((jobs, wall, res.n_simulations))
-        print(f"jobs={jobs}: {wall:.1f} s, {res.n_simulations} full-model tests, "
-              f"{wall / (res.n_simulations * per_sim):.2f} x the serial simulation time")
+        print(
+            f"jobs={jobs}: {wall:.1f} s, {res.n_simulations} full-model tests, "
+            f"{wall / (res.n_simulations * per_sim):.2f} x the serial simulation time"
+        )
     (_, w1, _), (_, w2, _) = rows
     print(f"2 workers: {w1 / w2:.2f} x faster than 1 (target: <= 60 s on 2 cores; measured {w2:.1f} s)")
     for s in res.statements():

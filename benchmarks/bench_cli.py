@@ -22,8 +22,20 @@ TARGET = 3.0
 
 COMMANDS = {
     "python -c 'import numpy'": [sys.executable, "-c", "import numpy"],
-    "explorer evaluate --json": [sys.executable, "-m", "explorer.cli", "evaluate", str(PAPER), "--Ar0", "0.1",
-                                 "--d", "1.0", "--bender", "CMBR08", "--json"],
+    "explorer evaluate --json": [
+        sys.executable,
+        "-m",
+        "explorer.cli",
+        "evaluate",
+        str(PAPER),
+        "--Ar0",
+        "0.1",
+        "--d",
+        "1.0",
+        "--bender",
+        "CMBR08",
+        "--json",
+    ],
     "explorer --help": [sys.executable, "-m", "explorer.cli", "--help"],
     "explorer catalog": [sys.executable, "-m", "explorer.cli", "catalog"],
 }
@@ -36,11 +48,11 @@ def wall(cmd) -> float:
 
 
 def main() -> None:
-    for cmd in COMMANDS.values():            # warm the file cache and numba's/Python's caches
+    for cmd in COMMANDS.values():  # warm the file cache and numba's/Python's caches
         wall(cmd)
     times = {name: [] for name in COMMANDS}
     for _ in range(REPEATS):
-        for name, cmd in COMMANDS.items():   # interleaved: load changes hit every command alike
+        for name, cmd in COMMANDS.items():  # interleaved: load changes hit every command alike
             times[name].append(wall(cmd))
     med = {name: statistics.median(ts) for name, ts in times.items()}
     base = med["python -c 'import numpy'"]
@@ -48,8 +60,10 @@ def main() -> None:
     for name, t in med.items():
         print(f"  {name:<28} {t * 1e3:7.0f} ms   {t / base:5.2f}x")
     ratio = med["explorer evaluate --json"] / base
-    print(f"evaluate: {ratio:.2f}x the numpy baseline (target <= {TARGET:g}x): "
-          + ("met" if ratio <= TARGET else "NOT met"))
+    print(
+        f"evaluate: {ratio:.2f}x the numpy baseline (target <= {TARGET:g}x): "
+        + ("met" if ratio <= TARGET else "NOT met")
+    )
 
 
 if __name__ == "__main__":

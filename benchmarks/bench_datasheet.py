@@ -14,10 +14,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from explorer.pipeline.datasheet import write_design_datasheet
-from explorer.study import load_study
-from explorer.transient import simulate, StepTest
-from explorer.transient.paper import paper_system
+from explorer.inputs.study import load_study
+from explorer.physics.transient import StepTest, simulate
+from explorer.physics.transient.paper import paper_system
+from explorer.pipeline.datasheets import write_design_datasheet
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -44,8 +44,9 @@ def main():
     print(f"2 loky workers, pool already started (as in explorer run), cold cache {ww:7.2f} s")
     print(f"rerun from the cache    {wc:7.2f} s   ({c.summary['computed']} computed)")
     print(f"speed-up serial / 2 workers: {ws / wp:.2f}x cold pool, {ws / ww:.2f}x warm pool")
-    same = {k: v for k, v in s.summary.items() if k not in ("tasks", "computed")} == \
-        {k: v for k, v in p.summary.items() if k not in ("tasks", "computed")}
+    same = {k: v for k, v in s.summary.items() if k not in ("tasks", "computed")} == {
+        k: v for k, v in p.summary.items() if k not in ("tasks", "computed")
+    }
     print(f"serial and 2 workers give the same datasheet: {same}")
 
 

@@ -26,10 +26,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from explorer.optimise import _context, _point, inner_problem  # noqa: E402
+from explorer.analysis.optimise import _context, _point, inner_problem  # noqa: E402
+from explorer.core.units import DISPLAY_FACTOR  # noqa: E402
+from explorer.inputs.study import load_study  # noqa: E402
 from explorer.optimise_spec import Requirements  # noqa: E402
-from explorer.study import load_study  # noqa: E402
-from explorer.units import DISPLAY_FACTOR  # noqa: E402
 
 UM, MM = DISPLAY_FACTOR["um"], DISPLAY_FACTOR["mm"]
 
@@ -40,9 +40,18 @@ def case_data(ctx, A, b):
     h = float(h)
     c = 0.25 * math.pi * ctx.dp / MM**2
     k = b.k_rb / UM
-    return dict(ok=bool(operating), h=h * UM * MM, L=b.L_max * UM, F=b.F_b_max, k=k, c=c,
-                afs=ctx.stage.fail_safe_factor * c / k, dmeter=2 * math.sqrt(h) * MM,
-                dmin=ctx.d_lo * MM, dmax=ctx.d_hi * MM)
+    return dict(
+        ok=bool(operating),
+        h=h * UM * MM,
+        L=b.L_max * UM,
+        F=b.F_b_max,
+        k=k,
+        c=c,
+        afs=ctx.stage.fail_safe_factor * c / k,
+        dmeter=2 * math.sqrt(h) * MM,
+        dmin=ctx.d_lo * MM,
+        dmax=ctx.d_hi * MM,
+    )
 
 
 def x0_low(p, d):
@@ -61,8 +70,12 @@ def reference(p):
     lo, hi = max(p["dmin"], p["dmeter"] * (1 + 1e-9)), p["dmax"]
     if lo > hi:
         return math.nan
-    r = minimize_scalar(lambda d: -margin(p, d), bounds=(lo, hi), method="bounded",
-                        options={"xatol": 1e-15 * hi, "maxiter": 500})
+    r = minimize_scalar(
+        lambda d: -margin(p, d),
+        bounds=(lo, hi),
+        method="bounded",
+        options={"xatol": 1e-15 * hi, "maxiter": 500},
+    )
     v = max(-r.fun, margin(p, lo), margin(p, hi))
     return v if v >= 0 else math.nan
 
@@ -73,22 +86,35 @@ def slsqp(p, starts):
     if not p["ok"]:
         return math.nan
     lo, hi = max(p["dmin"], p["dmeter"] * (1 + 1e-9)), p["dmax"]
-    cons = [{"type": "ineq", "fun": lambda z: p["L"] - p["h"] / z[0] - z[1]},
-            {"type": "ineq", "fun": lambda z: p["F"] + p["k"] * z[1] - p["c"] * z[0] ** 2},
-            {"type": "ineq", "fun": lambda z: z[1] - p["afs"] * z[0] ** 2}]
+    cons = [
+        {"type": "ineq", "fun": lambda z: p["L"] - p["h"] / z[0] - z[1]},
+        {"type": "ineq", "fun": lambda z: p["F"] + p["k"] * z[1] - p["c"] * z[0] ** 2},
+        {"type": "ineq", "fun": lambda z: z[1] - p["afs"] * z[0] ** 2},
+    ]
     best = math.nan
     for d0 in np.linspace(p["dmin"], p["dmax"], starts + 2)[1:-1]:
         z0 = np.array([d0, 0.5 * p["L"]])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            r = minimize(lambda z: -(p["L"] - p["h"] / z[0] - z[1]), z0, method="SLSQP",
-                         bounds=[(lo, hi), (0.0, None)], constraints=cons,
-                         options={"ftol": 1e-12, "maxiter": 200})
+            r = minimize(
+                lambda z: -(p["L"] - p["h"] / z[0] - z[1]),
+                z0,
+                method="SLSQP",
+                bounds=[(lo, hi), (0.0, None)],
+                constraints=cons,
+                options={"ftol": 1e-12, "maxiter": 200},
+            )
         if not r.success:
             continue
         d, x0 = r.x
-        viol = max(p["h"] / d + x0 - p["L"], p["c"] * d * d - p["F"] - p["k"] * x0, p["afs"] * d * d - x0,
-                   lo - d, d - hi, -x0)
+        viol = max(
+            p["h"] / d + x0 - p["L"],
+            p["c"] * d * d - p["F"] - p["k"] * x0,
+            p["afs"] * d * d - x0,
+            lo - d,
+            d - hi,
+            -x0,
+        )
         if viol <= 1e-9 * p["L"] and not (best >= -r.fun):
             best = -r.fun
     return best
@@ -158,16 +184,22 @@ def main(argv=None):
             break
         n *= 2
 
-    print(f"Pareto front: {args.points} A_r0 x {len(ctx.benders)} benders = {len(pairs)} points, "
-          f"{int(np.isfinite(ref).sum())} feasible (reference: 1-D bounded Brent, {t_ref:.2f} s)")
+    print(
+        f"Pareto front: {args.points} A_r0 x {len(ctx.benders)} benders = {len(pairs)} points, "
+        f"{int(np.isfinite(ref).sum())} feasible (reference: 1-D bounded Brent, {t_ref:.2f} s)"
+    )
     print(f"DPP solver statuses: {statuses}")
     print(f"{'method':<34}{'time s':>9}{'x DPP':>8}{'max gap um':>13}{'mean gap um':>13}{'wrong':>7}")
-    for name, tt, g in [("cvxpy DPP (compiled once)", t_dpp, g_dpp),
-                        (f"scipy SLSQP, {args.starts} starts", t_sl, gaps(ref, sl)),
-                        (f"dense d sweep, n = {n}", t_sw, gaps(ref, sw))]:
+    for name, tt, g in [
+        ("cvxpy DPP (compiled once)", t_dpp, g_dpp),
+        (f"scipy SLSQP, {args.starts} starts", t_sl, gaps(ref, sl)),
+        (f"dense d sweep, n = {n}", t_sw, gaps(ref, sw)),
+    ]:
         print(f"{name:<34}{tt:>9.3f}{tt / t_dpp:>8.2f}{g[0]:>13.3g}{g[1]:>13.3g}{g[2]:>7d}")
-    print(f"(sweep refined by doubling n from 1000 until its max gap <= the DPP max gap {target:.3g} um: "
-          + ("reached)" if reached else f"NOT reached by n = {n}; the time is that of the last grid)"))
+    print(
+        f"(sweep refined by doubling n from 1000 until its max gap <= the DPP max gap {target:.3g} um: "
+        + ("reached)" if reached else f"NOT reached by n = {n}; the time is that of the last grid)")
+    )
 
 
 if __name__ == "__main__":

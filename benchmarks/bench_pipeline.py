@@ -49,29 +49,47 @@ def main():
         # the cost of the cyclic step tests (issue 10): the same study with one repeat of each step
         once = tmp / "once.toml"
         once.write_text(STUDY.read_text().replace("[tests]\n", "[tests]\nstep_repeats = 1\n", 1))
-        rows = [("paper study, first run after install (empty numba cache), --jobs 2", *run(STUDY, tmp / "cold", env, "--jobs", "2"))]
+        rows = [
+            (
+                "paper study, first run after install (empty numba cache), --jobs 2",
+                *run(STUDY, tmp / "cold", env, "--jobs", "2"),
+            )
+        ]
         s = run(STUDY, tmp / "serial", env, "--backend", "serial")
         p = run(STUDY, tmp / "jobs2", env, "--jobs", "2")
         c = run(STUDY, tmp / "jobs2", env, "--jobs", "2")
         hs = run(heavy, tmp / "hserial", env, "--backend", "serial")
         hp = run(heavy, tmp / "hjobs2", env, "--jobs", "2")
         r1 = run(once, tmp / "once", env, "--jobs", "2")
-    rows += [("paper study, serial", *s), ("paper study, cold (fresh output directory), --jobs 2", *p), ("paper study, rerun from the cache", *c),
-             ("top 40 x 6 tests, serial", *hs), ("top 40 x 6 tests, --jobs 2", *hp),
-             ("paper study, step_repeats = 1 (default 3), --jobs 2", *r1)]
+    rows += [
+        ("paper study, serial", *s),
+        ("paper study, cold (fresh output directory), --jobs 2", *p),
+        ("paper study, rerun from the cache", *c),
+        ("top 40 x 6 tests, serial", *hs),
+        ("top 40 x 6 tests, --jobs 2", *hp),
+        ("paper study, step_repeats = 1 (default 3), --jobs 2", *r1),
+    ]
     for name, wall, timings in rows:
         print(f"{name:<55}{wall:7.2f} s   [{timings}]")
-    print(f"cold end to end (fresh output directory, compiled code cached): {p[0]:.2f} s (target <= 20 s); "
-          f"first run after an install, compiling the kernels: {rows[0][1]:.2f} s")
+    print(
+        f"cold end to end (fresh output directory, compiled code cached): {p[0]:.2f} s (target <= 20 s); "
+        f"first run after an install, compiling the kernels: {rows[0][1]:.2f} s"
+    )
     print(f"speed-up serial / --jobs 2, paper study end to end: {s[0] / p[0]:.2f}x (target >= 1.7x)")
     print(f"speed-up serial / --jobs 2, top 40 x 6 tests end to end: {hs[0] / hp[0]:.2f}x")
     # issue 15: the optimiser's result and the report are read back by content hash (pipeline/memo.py)
-    print(f"rerun with nothing changed: {c[0]:.2f} s = {c[0] / p[0]:.2f}x the cold-cache run ({p[0]:.2f} s), "
-          f"target <= 2 s; stages: {c[1]}")
-    sims = [float(m.group(1)) if (m := re.search(r"simulations ([0-9.]+) s", t)) else float("nan")
-            for t in (p[1], r1[1])]
-    print(f"cost of step_repeats = 3 against 1, paper study --jobs 2: end to end {p[0]:.2f} s vs {r1[0]:.2f} s, "
-          f"simulations stage {sims[0]:.2f} s vs {sims[1]:.2f} s")
+    print(
+        f"rerun with nothing changed: {c[0]:.2f} s = {c[0] / p[0]:.2f}x the cold-cache run ({p[0]:.2f} s), "
+        f"target <= 2 s; stages: {c[1]}"
+    )
+    sims = [
+        float(m.group(1)) if (m := re.search(r"simulations ([0-9.]+) s", t)) else float("nan")
+        for t in (p[1], r1[1])
+    ]
+    print(
+        f"cost of step_repeats = 3 against 1, paper study --jobs 2: end to end {p[0]:.2f} s vs {r1[0]:.2f} s, "
+        f"simulations stage {sims[0]:.2f} s vs {sims[1]:.2f} s"
+    )
 
 
 if __name__ == "__main__":

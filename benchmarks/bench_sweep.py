@@ -3,7 +3,7 @@
 Three implementations of the same model, in one run, on one core:
 
 * a plain per-point Python loop (``math``), on a subsample;
-* plain numpy broadcasting of every quantity per point (``explorer.design.evaluate_arrays``),
+* plain numpy broadcasting of every quantity per point (``explorer.physics.constraints.evaluate_arrays``),
   on a subsample of 10^6 points;
 * the package's sweep (per-axis quantities once, fused compiled loop over the grid, chunked),
   on >= 10^7 points, with what the ranking needs (feasible indices and stroke margins).
@@ -22,9 +22,9 @@ import tracemalloc
 import numpy as np
 
 import explorer
-from explorer.design import evaluate_arrays
-from explorer.study import Range
-from explorer.sweep import build_grid, sweep
+from explorer.analysis.survey.grid_sweep import build_grid, sweep
+from explorer.inputs.study import Range
+from explorer.physics.constraints import evaluate_arrays
 
 
 def python_loop(stage, A, D, benders, fail_safe=True):
@@ -56,7 +56,9 @@ def rate(n, seconds):
 
 def main():
     study = explorer.load_study("studies/paper.toml")
-    ds = dataclasses.replace(study.design_space, A_r0=Range(0.05e-6, 0.4e-6, 1000), d=Range(0.4e-3, 1.6e-3, 1700))
+    ds = dataclasses.replace(
+        study.design_space, A_r0=Range(0.05e-6, 0.4e-6, 1000), d=Range(0.4e-3, 1.6e-3, 1700)
+    )
     big = study.replace(design_space=ds)
     stage = big.stage()
     benders = list(big.benders)
@@ -88,16 +90,25 @@ def main():
     tracemalloc.stop()
     r_sw = rate(res.n_points, t_sw)
 
-    print(f"grid: {res.n_points:.3g} points ({len(g.A_r0)} A_r0 x {len(g.d)} d x {len(benders)} benders), "
-          f"{res.n_feasible} feasible")
+    print(
+        f"grid: {res.n_points:.3g} points ({len(g.A_r0)} A_r0 x {len(g.d)} d x {len(benders)} benders), "
+        f"{res.n_feasible} feasible"
+    )
     print(f"{'implementation':<44}{'points/s':>12}{'x loop':>10}")
-    for name, r in [("python loop (subsample)", r_loop), ("numpy broadcast, every quantity (1e6 pts)", r_np),
-                    ("sweep: fused compiled loop, feasible points kept", r_sw)]:
+    for name, r in [
+        ("python loop (subsample)", r_loop),
+        ("numpy broadcast, every quantity (1e6 pts)", r_np),
+        ("sweep: fused compiled loop, feasible points kept", r_sw),
+    ]:
         print(f"{name:<44}{r:>12.3g}{r / r_loop:>10.1f}")
-    print(f"sweep peak traced memory: {peak / 2**20:.1f} MiB for {res.n_points:.3g} points "
-          f"({res.n_feasible * 16 / 2**20:.1f} MiB of it the feasible index + margin)")
-    print(f"target >= 2e8 points/s on one core: sweep {'meets' if r_sw >= 2e8 else 'misses'} it "
-          f"({r_sw / 2e8:.2f} of target)")
+    print(
+        f"sweep peak traced memory: {peak / 2**20:.1f} MiB for {res.n_points:.3g} points "
+        f"({res.n_feasible * 16 / 2**20:.1f} MiB of it the feasible index + margin)"
+    )
+    print(
+        f"target >= 2e8 points/s on one core: sweep {'meets' if r_sw >= 2e8 else 'misses'} it "
+        f"({r_sw / 2e8:.2f} of target)"
+    )
 
 
 if __name__ == "__main__":

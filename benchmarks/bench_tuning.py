@@ -2,9 +2,9 @@
 against 2 worker processes, with the number of full-model simulations each needs; and the
 paper study end to end (each confirmed design tuned, bands included), cold, with --jobs 2.
 
-Tuning: explorer.tuning.tune_system on the paper's design (the study's step tests and default
+Tuning: explorer.analysis.control.tuning.tune_system on the paper's design (the study's step tests and default
 requirements; the scan's batch in a 2-process pool for the parallel case, the simplex stays
-serial). Band: explorer.bands.sensitivity_system on the same design (16 Sobol points + the
+serial). Band: explorer.analysis.control.bands.sensitivity_system on the same design (16 Sobol points + the
 nominal, the study's 6 tests). Each is checked to give the same numbers serial and parallel.
 Noisy on a shared machine: read the simulations/s and the ratios, not the seconds alone.
 Usage: python benchmarks/bench_tuning.py [--no-pipeline]
@@ -25,14 +25,14 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import explorer  # noqa: E402
+from explorer.analysis.control.bands import sensitivity_system  # noqa: E402
+from explorer.analysis.control.tuning import TuningSpec, step_tests, tune_system  # noqa: E402
 from explorer.api import design_system  # noqa: E402
-from explorer.bands import sensitivity_system  # noqa: E402
+from explorer.inputs.study.requirements import study_requirements  # noqa: E402
+from explorer.inputs.study.tests import resolve_tests  # noqa: E402
+from explorer.physics.transient import StepTest, simulate  # noqa: E402
+from explorer.physics.transient.paper import paper_system  # noqa: E402
 from explorer.pipeline.tasks import bench_tests  # noqa: E402
-from explorer.study.requirements import study_requirements  # noqa: E402
-from explorer.study.tests import resolve_tests  # noqa: E402
-from explorer.transient import StepTest, simulate  # noqa: E402
-from explorer.transient.paper import paper_system  # noqa: E402
-from explorer.tuning import TuningSpec, step_tests, tune_system  # noqa: E402
 
 STUDY = ROOT / "studies" / "paper.toml"
 DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"}
@@ -67,13 +67,17 @@ def main():
         b_par = sensitivity_system(system, bench_tests(tests), map_fn=pool.map)
         tb_par = time.perf_counter() - t
     assert b_par.to_frame().equals(b_serial.to_frame()), "serial and parallel bands differ"
-    print(f"tuning one design (paper's, {len(steps)} step tests x {tests.step_repeats} repeats): "
-          f"{serial.n_simulations} simulations; serial {t_serial:.2f} s ({serial.n_simulations / t_serial:.0f}/s), "
-          f"2 workers {t_par:.2f} s (x{t_serial / t_par:.2f}); feasible {serial.feasible}, "
-          f"worst rise {serial.worst_rise_time_ms:.2f} ms (fixed gains {serial.start_worst_rise_time_ms:.2f} ms)")
-    print(f"band of one design ({len(b_serial.sample)} Sobol points + nominal, {len(bench_tests(tests))} tests): "
-          f"{b_serial.n_simulations} simulations; serial {tb_serial:.2f} s, 2 workers {tb_par:.2f} s "
-          f"(x{tb_serial / tb_par:.2f})")
+    print(
+        f"tuning one design (paper's, {len(steps)} step tests x {tests.step_repeats} repeats): "
+        f"{serial.n_simulations} simulations; serial {t_serial:.2f} s ({serial.n_simulations / t_serial:.0f}/s), "
+        f"2 workers {t_par:.2f} s (x{t_serial / t_par:.2f}); feasible {serial.feasible}, "
+        f"worst rise {serial.worst_rise_time_ms:.2f} ms (fixed gains {serial.start_worst_rise_time_ms:.2f} ms)"
+    )
+    print(
+        f"band of one design ({len(b_serial.sample)} Sobol points + nominal, {len(bench_tests(tests))} tests): "
+        f"{b_serial.n_simulations} simulations; serial {tb_serial:.2f} s, 2 workers {tb_par:.2f} s "
+        f"(x{tb_serial / tb_par:.2f})"
+    )
     if "--no-pipeline" in sys.argv:
         return
     with tempfile.TemporaryDirectory() as tmp:
@@ -81,13 +85,25 @@ def main():
         # the paper's study with each confirmed design tuned (paper.toml pins the paper's gains)
         auto = Path(tmp) / "paper_auto.toml"
         auto.write_text(STUDY.read_text().replace('[tuning]\nmode = "fixed"', '[tuning]\nmode = "auto"'))
-        cmd = [sys.executable, "-m", "explorer.cli", "run", str(auto), "--out", str(Path(tmp) / "out"), "--jobs", "2"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "explorer.cli",
+            "run",
+            str(auto),
+            "--out",
+            str(Path(tmp) / "out"),
+            "--jobs",
+            "2",
+        ]
         t = time.perf_counter()
         r = subprocess.run(cmd, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t
         m = re.search(r"^timings: (.*)$", r.stdout, re.M)
-        print(f"paper study end to end, cold numba and simulation caches, --jobs 2, tuning and bands: {wall:.1f} s "
-              f"(exit {r.returncode}; target <= 60 s)  {m.group(1) if m else ''}")
+        print(
+            f"paper study end to end, cold numba and simulation caches, --jobs 2, tuning and bands: {wall:.1f} s "
+            f"(exit {r.returncode}; target <= 60 s)  {m.group(1) if m else ''}"
+        )
 
 
 if __name__ == "__main__":

@@ -23,11 +23,11 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
+from _fuzz import EXIT_STATUSES, PAPER, check_cli, check_load, cli_args, mutated_study  # noqa: E402
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 import explorer  # noqa: E402
-from _fuzz import EXIT_STATUSES, PAPER, check_cli, check_load, cli_args, mutated_study  # noqa: E402
 
 
 def campaign(n_studies: int, n_cli: int, n_runs: int, seed: int | None) -> int:
@@ -41,8 +41,7 @@ def campaign(n_studies: int, n_cli: int, n_runs: int, seed: int | None) -> int:
         if len(failures) < 10:
             failures.append(f"{kind}: {what}\n{traceback.format_exc(limit=3)}")
 
-    common = dict(deadline=None, database=None, derandomize=False,
-                  suppress_health_check=list(HealthCheck))
+    common = dict(deadline=None, database=None, derandomize=False, suppress_health_check=list(HealthCheck))
 
     @settings(max_examples=n_studies, **common)
     @given(text=mutated_study())
@@ -59,16 +58,41 @@ def campaign(n_studies: int, n_cli: int, n_runs: int, seed: int | None) -> int:
             return
         outcomes["study loaded"] += 1
         try:
-            status, _, _ = check_cli(["evaluate", str(p), "--Ar0", "0.1", "--d", "1.0", "--bender",
-                                      got.benders.names[0], "--json"], seconds=60)
+            status, _, _ = check_cli(
+                [
+                    "evaluate",
+                    str(p),
+                    "--Ar0",
+                    "0.1",
+                    "--d",
+                    "1.0",
+                    "--bender",
+                    got.benders.names[0],
+                    "--json",
+                ],
+                seconds=60,
+            )
             outcomes[f"evaluate status {status}"] += 1
         except Exception:  # noqa: BLE001
             fail("evaluate", repr(text[:300]))
         if runs_left[0] > 0:
             runs_left[0] -= 1
             try:
-                res = subprocess.run([sys.executable, "-m", "explorer.cli", "run", str(p), "--out", str(tmp / "out"),
-                                      "--no-confirm"], capture_output=True, text=True, timeout=300)
+                res = subprocess.run(
+                    [
+                        sys.executable,
+                        "-m",
+                        "explorer.cli",
+                        "run",
+                        str(p),
+                        "--out",
+                        str(tmp / "out"),
+                        "--no-confirm",
+                    ],
+                    capture_output=True,
+                    text=True,
+                    timeout=300,
+                )
                 assert res.returncode in EXIT_STATUSES and "Traceback" not in res.stderr, res.stderr[-1500:]
                 outcomes[f"run status {res.returncode}"] += 1
             except Exception:  # noqa: BLE001
@@ -87,6 +111,7 @@ def campaign(n_studies: int, n_cli: int, n_runs: int, seed: int | None) -> int:
     t0 = time.perf_counter()
     if seed is not None:
         from hypothesis import seed as hseed
+
         studies, command_lines = hseed(seed)(studies), hseed(seed)(command_lines)
     studies()
     command_lines()

@@ -15,27 +15,47 @@ from __future__ import annotations
 
 import importlib
 
-from . import _numba_env  # noqa: F401  first: numba's cache directory is set before numba loads
-from ._version import __version__
+from explorer.core import numba_env as _numba_env  # noqa: F401  first: numba's cache directory is set before numba loads
+from explorer.core.version import __version__
 
 #: public name -> the module that defines it
 _EXPORTS = {
-    "Design": "explorer.api", "StudyResult": "explorer.api", "evaluate": "explorer.api",
-    "make_design": "explorer.api", "run_study": "explorer.api", "simulate": "explorer.api",
-    "compare": "explorer.api", "tune": "explorer.dynamics", "sensitivity": "explorer.dynamics",
-    "Catalog": "explorer.catalog", "load_catalog": "explorer.catalog",
-    "CatalogError": "explorer.errors", "ExplorerError": "explorer.errors", "StudyError": "explorer.errors",
-    "UnitError": "explorer.errors",
-    "Bender": "explorer.params", "MainStage": "explorer.params", "Oil": "explorer.params",
-    "OperatingPoint": "explorer.params",
-    "OptimiseResult": "explorer.optimise", "optimise": "explorer.optimise", "OptimiseSpec": "explorer.study",
+    "Design": "explorer.api",
+    "StudyResult": "explorer.api",
+    "evaluate": "explorer.api",
+    "make_design": "explorer.api",
+    "run_study": "explorer.api",
+    "simulate": "explorer.api",
+    "compare": "explorer.api",
+    "tune": "explorer.pipeline.design_dynamics",
+    "sensitivity": "explorer.pipeline.design_dynamics",
+    "Catalog": "explorer.inputs.catalog",
+    "load_catalog": "explorer.inputs.catalog",
+    "CatalogError": "explorer.core.errors",
+    "ExplorerError": "explorer.core.errors",
+    "StudyError": "explorer.core.errors",
+    "UnitError": "explorer.core.errors",
+    "Bender": "explorer.physics.params",
+    "MainStage": "explorer.physics.params",
+    "Oil": "explorer.physics.params",
+    "OperatingPoint": "explorer.physics.params",
+    "OptimiseResult": "explorer.analysis.optimise",
+    "optimise": "explorer.analysis.optimise",
+    "OptimiseSpec": "explorer.inputs.study",
     "run_pipeline": "explorer.pipeline",
-    "Study": "explorer.study", "default_study": "explorer.study", "load_study": "explorer.study",
-    "study_schema": "explorer.study",
-    "SineTest": "explorer.transient", "StepTest": "explorer.transient", "system_from_study": "explorer.transient",
-    "frequency_response": "explorer.testbench", "datasheet": "explorer.testbench",
-    "yield_": "explorer.selection", "optimise_robust": "explorer.optimise.robust",
-    "calibrate": "explorer.calibration", "load_calibration": "explorer.caldata",
+    "Study": "explorer.inputs.study",
+    "default_study": "explorer.inputs.study",
+    "load_study": "explorer.inputs.study",
+    "study_schema": "explorer.inputs.study",
+    "SineTest": "explorer.physics.transient",
+    "StepTest": "explorer.physics.transient",
+    "system_from_study": "explorer.physics.transient",
+    "frequency_response": "explorer.analysis.bench.testbench",
+    "datasheet": "explorer.analysis.bench.testbench",
+    "yield_": "explorer.analysis.robust.selection",
+    "optimise_robust": "explorer.analysis.optimise.backoff",
+    "calibrate": "explorer.analysis.calibration.fitting",
+    "load_calibration": "explorer.inputs.calibration_file",
 }
 
 __all__ = [*_EXPORTS, "__version__"]

@@ -2,7 +2,7 @@
 
 Quantities passed to these functions are SI floats, or strings with a unit (``"0.1 mm^2"``);
 tables come back in display units with the unit in each column name. The work is done below
-(:mod:`explorer.designs`, :mod:`explorer.survey`, :mod:`explorer.optimise`, :mod:`explorer.pipeline`); the heavy parts
+(:mod:`explorer.analysis.designs.point`, :mod:`explorer.analysis.survey.study_survey`, :mod:`explorer.analysis.optimise`, :mod:`explorer.pipeline`); the heavy parts
 (the full model, the optimiser, the batch job) load on first use, so importing this module
 stays fast.
 """
@@ -11,26 +11,50 @@ from __future__ import annotations
 
 import importlib
 
-from .catalog import Catalog, load_catalog
-from . import designs as _designs
-from .designs import Design, design_record, make_design, resolve_x0
-from .survey import StudyResult, rank_sweep, run_study
-from .params import Bender
-from .study import Study, default_study, load_study, study_schema
+from explorer.analysis.designs import point as _designs
+from explorer.analysis.designs.point import Design, design_record, make_design, resolve_x0
+from explorer.analysis.survey.study_survey import StudyResult, rank_sweep, run_study
+from explorer.inputs.catalog import Catalog, load_catalog
+from explorer.inputs.study import Study, default_study, load_study, study_schema
+from explorer.physics.params import Bender
 
-__all__ = ["Design", "StudyResult", "evaluate", "make_design", "run_study", "rank_sweep", "resolve_x0",
-           "design_record", "simulate", "compare", "evaluate_designs", "load_study", "default_study",
-           "load_catalog", "study_schema", "Catalog", "Study"]
+__all__ = [
+    "Design",
+    "StudyResult",
+    "evaluate",
+    "make_design",
+    "run_study",
+    "rank_sweep",
+    "resolve_x0",
+    "design_record",
+    "simulate",
+    "compare",
+    "evaluate_designs",
+    "load_study",
+    "default_study",
+    "load_catalog",
+    "study_schema",
+    "Catalog",
+    "Study",
+]
 
 #: names served on first use from the module that defines them (they import numba or cvxpy)
-_LAZY = {"optimise": "explorer.optimise", "OptimiseResult": "explorer.optimise",
-         "run_pipeline": "explorer.pipeline", "PipelineResult": "explorer.pipeline",
-         "system_from_study": "explorer.transient", "StepTest": "explorer.transient",
-         "SineTest": "explorer.transient", "compare": "explorer.pipeline.compare",
-         "evaluate_designs": "explorer.design_table",
-         "design_system": "explorer.systems",
-         "tune": "explorer.dynamics", "sensitivity": "explorer.dynamics",
-         "calibrate": "explorer.calibration", "load_calibration": "explorer.caldata"}
+_LAZY = {
+    "optimise": "explorer.analysis.optimise",
+    "OptimiseResult": "explorer.analysis.optimise",
+    "run_pipeline": "explorer.pipeline",
+    "PipelineResult": "explorer.pipeline",
+    "system_from_study": "explorer.physics.transient",
+    "StepTest": "explorer.physics.transient",
+    "SineTest": "explorer.physics.transient",
+    "compare": "explorer.pipeline.side_by_side",
+    "evaluate_designs": "explorer.analysis.designs.table",
+    "design_system": "explorer.analysis.designs.full_model",
+    "tune": "explorer.pipeline.design_dynamics",
+    "sensitivity": "explorer.pipeline.design_dynamics",
+    "calibrate": "explorer.analysis.calibration.fitting",
+    "load_calibration": "explorer.inputs.calibration_file",
+}
 
 
 def __getattr__(name):
@@ -53,11 +77,11 @@ def evaluate(study, designs=None, *, A_r0=None, d=None, bender=None, x0=None):
     DataFrame (columns ``A_r0, d, bender[, x0, name]`` or the ranked table's ``A_r0_mm2, d_mm,
     x0_mm``), a list of dicts or of design strings (``"paper: A_r0=0.1 mm^2, d=1 mm,
     bender=CMBR08"``): a DataFrame, one row per design, the columns of ``ranked.csv``
-    (:func:`explorer.design_table.evaluate_designs`).
+    (:func:`explorer.analysis.designs.table.evaluate_designs`).
     """
     if designs is None and all(_one_value(v) for v in (A_r0, d, bender, x0)):
         return _designs.evaluate(study, A_r0=A_r0, d=d, bender=bender, x0=x0)
-    table = importlib.import_module("explorer.design_table")  # deferred: a table needs pandas
+    table = importlib.import_module("explorer.analysis.designs.table")  # deferred: a table needs pandas
     return table.evaluate_designs(study, designs, A_r0=A_r0, d=d, bender=bender, x0=x0)
 
 
@@ -71,9 +95,12 @@ def simulate(study, design, test, **kw):
     ``.message`` and ``.to_frame()``.
     """
     # deferred: the full model imports numba; `explorer evaluate` goes through this module too
-    _, _, system = importlib.import_module("explorer.systems").design_system(study, design)
-    if hasattr(test, "duration"):   # a grid too coarse or too long for the test: StudyError, with what works
+    _, _, system = importlib.import_module("explorer.analysis.designs.full_model").design_system(
+        study, design
+    )
+    if hasattr(test, "duration"):  # a grid too coarse or too long for the test: StudyError, with what works
         sol = study.solver
-        importlib.import_module("explorer.transient.grid").check_output_grid(
-            test, sol.output_step, study.main_stage.max_velocity, f"{study.source} {type(test).__name__}")
-    return importlib.import_module("explorer.transient").simulate(system, test, **kw)
+        importlib.import_module("explorer.physics.transient.grid").check_output_grid(
+            test, sol.output_step, study.main_stage.max_velocity, f"{study.source} {type(test).__name__}"
+        )
+    return importlib.import_module("explorer.physics.transient").simulate(system, test, **kw)

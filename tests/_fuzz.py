@@ -19,33 +19,114 @@ from pathlib import Path
 
 from hypothesis import strategies as st
 
-from explorer import errors
+from explorer.core import errors
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "studies" / "paper.toml"
 BASE = tomllib.loads(PAPER.read_text(encoding="utf-8"))
 
-#: the documented exit statuses (README "Exit statuses"; explorer/errors.py), Ctrl-C's aside
+#: the documented exit statuses (README "Exit statuses"; explorer/core/errors.py), Ctrl-C's aside
 EXIT_STATUSES = {getattr(errors, n) for n in dir(errors) if n.startswith("EXIT_") and n != "EXIT_INTERRUPTED"}
 
 #: values of the adversarial reliability run and their neighbours (the issue's defects)
 NASTY_STRINGS = [
-    "7 mm / 0", "(7 mm", "10**400 mm", "9**9**9 g", "1e400 mm", "nan mm", "inf bar", "-1 mm",
-    "0 mm", "1e-300 mm", "1e300 m/s", "10000 N*s/m", "1e-9 mm^2", "1 s", "1e-12 s", "7 bar",
-    "7", "mm", "", " ", "<= 7e", "<= .", "<= +-", "<= nan", ">= 1e400", "<= 7", "not a url",
-    "tcp://", "tcp://127.0.0.1:1", "paper\n", "x" * 300, "../../evil", "/etc/passwd",
-    "/proc/self/environ", "/dev/zero", "CMBR99", "CMBR08", "all", "fail-safe", "minimum",
-    "loky", "dask", "serial", "lin", "log", "\ufeff", "\x00", "é" * 50, "0.1 mm^2", "1 mm",
-    "50 Hz", "1e9 Hz", "1e-6 Hz", "stroke_margin", "min_qvr",
+    "7 mm / 0",
+    "(7 mm",
+    "10**400 mm",
+    "9**9**9 g",
+    "1e400 mm",
+    "nan mm",
+    "inf bar",
+    "-1 mm",
+    "0 mm",
+    "1e-300 mm",
+    "1e300 m/s",
+    "10000 N*s/m",
+    "1e-9 mm^2",
+    "1 s",
+    "1e-12 s",
+    "7 bar",
+    "7",
+    "mm",
+    "",
+    " ",
+    "<= 7e",
+    "<= .",
+    "<= +-",
+    "<= nan",
+    ">= 1e400",
+    "<= 7",
+    "not a url",
+    "tcp://",
+    "tcp://127.0.0.1:1",
+    "paper\n",
+    "x" * 300,
+    "../../evil",
+    "/etc/passwd",
+    "/proc/self/environ",
+    "/dev/zero",
+    "CMBR99",
+    "CMBR08",
+    "all",
+    "fail-safe",
+    "minimum",
+    "loky",
+    "dask",
+    "serial",
+    "lin",
+    "log",
+    "\ufeff",
+    "\x00",
+    "é" * 50,
+    "0.1 mm^2",
+    "1 mm",
+    "50 Hz",
+    "1e9 Hz",
+    "1e-6 Hz",
+    "stroke_margin",
+    "min_qvr",
 ]
-UNITS = ["mm", "m", "um", "mm^2", "bar", "Pa", "g", "kg", "N*s/m", "m/s", "Hz", "s", "ms",
-         "deg", "L/min", "kg/m^3", "1/s", "V", "N/um", "", "furlong", "mm^99", "mm/0"]
+UNITS = [
+    "mm",
+    "m",
+    "um",
+    "mm^2",
+    "bar",
+    "Pa",
+    "g",
+    "kg",
+    "N*s/m",
+    "m/s",
+    "Hz",
+    "s",
+    "ms",
+    "deg",
+    "L/min",
+    "kg/m^3",
+    "1/s",
+    "V",
+    "N/um",
+    "",
+    "furlong",
+    "mm^99",
+    "mm/0",
+]
 
 #: keys of the study file format, so that mutations hit real fields most of the time
 KEYS = {
     "study": ["name", "description"],
-    "main_stage": ["spool_diameter", "spool_end_area", "slot_width", "max_stroke", "max_velocity",
-                   "mass", "damping", "radial_clearance", "flow_angle", "dead_volume"],
+    "main_stage": [
+        "spool_diameter",
+        "spool_end_area",
+        "slot_width",
+        "max_stroke",
+        "max_velocity",
+        "mass",
+        "damping",
+        "radial_clearance",
+        "flow_angle",
+        "dead_volume",
+    ],
     "operating_point": ["supply_pressure", "tank_pressure"],
     "oil": ["density", "discharge_coefficient", "bulk_modulus", "air_fraction"],
     "design_space": ["A_r0", "d", "x0", "benders", "catalog"],
@@ -59,21 +140,25 @@ KEYS = {
 }
 
 _numbers = st.one_of(
-    st.integers(min_value=-2**63, max_value=2**63 - 1),
+    st.integers(min_value=-(2**63), max_value=2**63 - 1),
     st.sampled_from([0, 1, -1, 2, 10**7, 2**63 - 1, 999000, 333]),
     st.floats(allow_nan=True, allow_infinity=True),
     st.sampled_from([math.nan, math.inf, -math.inf, 1e-300, 1e300, 0.0, -0.0]),
 )
 _quantities = st.builds(lambda x, u: f"{x} {u}".strip(), _numbers, st.sampled_from(UNITS))
 _scalars = st.one_of(
-    st.sampled_from(NASTY_STRINGS), _quantities, _numbers, st.booleans(),
+    st.sampled_from(NASTY_STRINGS),
+    _quantities,
+    _numbers,
+    st.booleans(),
     st.text(max_size=20),
 )
 _values = st.one_of(
     _scalars,
     st.lists(_scalars, max_size=4),
-    st.dictionaries(st.sampled_from(["min", "max", "n", "scale", "qvr_max", "benders", "x"]), _scalars,
-                    max_size=4),
+    st.dictionaries(
+        st.sampled_from(["min", "max", "n", "scale", "qvr_max", "benders", "x"]), _scalars, max_size=4
+    ),
 )
 
 
@@ -102,7 +187,9 @@ def mutated_study(draw) -> str:
             else:
                 doc.pop(section, None)
         else:
-            _set(doc, section, draw(st.sampled_from(["spool_diamter", "V_max_v", "x", "nme"])), draw(_scalars))
+            _set(
+                doc, section, draw(st.sampled_from(["spool_diamter", "V_max_v", "x", "nme"])), draw(_scalars)
+            )
     text = dumps_toml(doc)
     damage = draw(st.sampled_from(["none"] * 6 + ["bom", "deep", "truncate", "garbage"]))
     if damage == "bom":
@@ -118,8 +205,30 @@ def mutated_study(draw) -> str:
 
 
 _arg_values = st.one_of(
-    st.sampled_from(["nan", "inf", "-inf", "1e-300", "1e300", "1e9", "1e-6", "0", "-1", "", "abc",
-                     "0.1", "1.0", "0.5", "50", "100", "CMBR08", "CMBR99", "1e400", "0.01"]),
+    st.sampled_from(
+        [
+            "nan",
+            "inf",
+            "-inf",
+            "1e-300",
+            "1e300",
+            "1e9",
+            "1e-6",
+            "0",
+            "-1",
+            "",
+            "abc",
+            "0.1",
+            "1.0",
+            "0.5",
+            "50",
+            "100",
+            "CMBR08",
+            "CMBR99",
+            "1e400",
+            "0.01",
+        ]
+    ),
     st.floats(allow_nan=False, allow_infinity=False, min_value=-1e6, max_value=1e6).map(repr),
 )
 
@@ -151,8 +260,14 @@ def cli_args(draw, study: str, out_dir: str) -> list[str]:
             argv.append("--json")
     elif cmd == "catalog":
         if draw(st.booleans()):
-            argv += ["--catalog", draw(st.sampled_from(["/etc/passwd", "/proc/self/environ", "/dev/zero",
-                                                        out_dir, "no/such.csv"]))]
+            argv += [
+                "--catalog",
+                draw(
+                    st.sampled_from(
+                        ["/etc/passwd", "/proc/self/environ", "/dev/zero", out_dir, "no/such.csv"]
+                    )
+                ),
+            ]
     else:
         argv.append(study)
         argv += ["--out", draw(st.sampled_from([out_dir, f"{out_dir}/o", "/proc/nope"]))]
@@ -160,6 +275,7 @@ def cli_args(draw, study: str, out_dir: str) -> list[str]:
 
 
 # --- a TOML writer for the mutated documents (tomllib reads, the standard library writes none) ---
+
 
 def _toml_value(v, depth=0) -> str:
     if isinstance(v, bool):
@@ -173,7 +289,7 @@ def _toml_value(v, depth=0) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(v)
     if isinstance(v, str):
-        return json.dumps(v)                 # a JSON string is a TOML basic string
+        return json.dumps(v)  # a JSON string is a TOML basic string
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x, depth + 1) for x in v) + "]"
     if isinstance(v, dict):
@@ -195,6 +311,7 @@ def dumps_toml(doc: dict) -> str:
 
 # --- running one input under the contract ---------------------------------------------------
 
+
 class Hang(Exception):
     """A call did not return within its time limit."""
 
@@ -202,8 +319,10 @@ class Hang(Exception):
 @contextlib.contextmanager
 def time_limit(seconds: float):
     """Raise :class:`Hang` in the main thread after ``seconds`` (SIGALRM; POSIX)."""
+
     def on_alarm(signum, frame):
         raise Hang(f"no answer within {seconds} s")
+
     old = signal.signal(signal.SIGALRM, on_alarm)
     signal.setitimer(signal.ITIMER_REAL, seconds)
     try:
@@ -236,7 +355,7 @@ def check_cli(argv, seconds: float = 60.0) -> tuple[int, str, str]:
     with time_limit(seconds), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
             status = main(argv)
-        except SystemExit as exc:           # argparse: usage error (2) or --help (0)
+        except SystemExit as exc:  # argparse: usage error (2) or --help (0)
             status = exc.code if isinstance(exc.code, int) else 2
     assert status in EXIT_STATUSES, (argv, status, err.getvalue()[-2000:])
     assert "Traceback" not in err.getvalue(), (argv, err.getvalue()[-2000:])

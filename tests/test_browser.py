@@ -22,14 +22,26 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable", "chrome")
-INSTALL_HINT = ("headless Chromium not found: install it with `apt-get install -y chromium` "
-                "(Debian/Ubuntu) or point EXPLORER_CHROMIUM at a Chrome/Chromium binary")
+INSTALL_HINT = (
+    "headless Chromium not found: install it with `apt-get install -y chromium` "
+    "(Debian/Ubuntu) or point EXPLORER_CHROMIUM at a Chrome/Chromium binary"
+)
 
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                  "--disable-dev-shm-usage", "--hide-scrollbars", "--mute-audio",
-                  # offline: no host name resolves, so a page needing a CDN could not draw
-                  "--host-resolver-rules=MAP * ~NOTFOUND"]
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-dev-shm-usage",
+    "--hide-scrollbars",
+    "--mute-audio",
+    # offline: no host name resolves, so a page needing a CDN could not draw
+    "--host-resolver-rules=MAP * ~NOTFOUND",
+]
 
 #: virtual time given to a page's scripts [ms]; chromium returns as soon as the page is idle
 VIRTUAL_TIME_MS = 20000
@@ -140,11 +152,12 @@ def shots():
 
 
 def run_chromium(chromium: str, args: list, workdir: Path) -> subprocess.CompletedProcess:
-    profile = Path(tempfile.mkdtemp(prefix="profile-", dir=workdir))   # a new, empty profile
+    profile = Path(tempfile.mkdtemp(prefix="profile-", dir=workdir))  # a new, empty profile
     cmd = [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args]
     try:
-        return subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S,
-                              stdin=subprocess.DEVNULL)
+        return subprocess.run(
+            cmd, capture_output=True, text=True, timeout=TIMEOUT_S, stdin=subprocess.DEVNULL
+        )
     finally:
         shutil.rmtree(profile, ignore_errors=True)
 
@@ -155,21 +168,30 @@ def probe_page(chromium: str, page: Path, workdir: Path) -> dict:
     assert text.count("<head>") == 1
     probed = workdir / f"probe-{page.name}"
     probed.write_text(text.replace("<head>", "<head>\n" + PROBE, 1), encoding="utf-8")
-    proc = run_chromium(chromium, [f"--virtual-time-budget={VIRTUAL_TIME_MS}", "--dump-dom",
-                                   probed.as_uri()], workdir)
+    proc = run_chromium(
+        chromium, [f"--virtual-time-budget={VIRTUAL_TIME_MS}", "--dump-dom", probed.as_uri()], workdir
+    )
     m = re.search(r'<pre id="probe-report">(.*?)</pre>', proc.stdout, re.S)
-    assert m, (f"the probe did not report (chromium exit {proc.returncode}); "
-               f"stderr: {proc.stderr[-2000:]}")
+    assert m, f"the probe did not report (chromium exit {proc.returncode}); stderr: {proc.stderr[-2000:]}"
     import html
 
     return json.loads(html.unescape(m.group(1)))
 
 
 def screenshot(chromium: str, page: Path, out: Path, workdir: Path, size=(1300, 2600)) -> Path:
-    proc = run_chromium(chromium, [f"--virtual-time-budget={VIRTUAL_TIME_MS}", f"--screenshot={out}",
-                                   f"--window-size={size[0]},{size[1]}", page.as_uri()], workdir)
+    proc = run_chromium(
+        chromium,
+        [
+            f"--virtual-time-budget={VIRTUAL_TIME_MS}",
+            f"--screenshot={out}",
+            f"--window-size={size[0]},{size[1]}",
+            page.as_uri(),
+        ],
+        workdir,
+    )
     assert out.exists() and out.stat().st_size > 10_000, (
-        f"no screenshot (chromium exit {proc.returncode}): {proc.stderr[-2000:]}")
+        f"no screenshot (chromium exit {proc.returncode}): {proc.stderr[-2000:]}"
+    )
     return out
 
 
@@ -185,18 +207,19 @@ def assert_all_drawn(report: dict, n_expected: int) -> None:
 
 # ---- pages under test ------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def pages(tmp_path_factory):
-    from explorer.api import run_study
-    from explorer.plots.report import write_maps, write_report
-    from explorer.study import load_study
-
     import plotly.graph_objects as go
+
+    from explorer.api import run_study
+    from explorer.inputs.study import load_study
+    from explorer.plots.report_page import write_maps, write_report
 
     out = tmp_path_factory.mktemp("pages")
     study = load_study(ROOT / "studies" / "paper.toml")
     result = run_study(study)
-    # a stand-in transient figure (the full model's plots come from explorer.plots.transient)
+    # a stand-in transient figure (the full model's plots come from explorer.plots.time_histories)
     t = [i * 1e-3 for i in range(200)]
     transient = go.Figure(go.Scatter(x=t, y=[min(1.0, x / 0.02) for x in t], name="X"))
     transient.update_layout(title_text="step response")
@@ -215,7 +238,7 @@ def test_report_opens_without_errors_and_draws_every_plot(chromium, pages, shots
 
 def test_maps_page_draws_and_feasibility_dropdown_switches_views(chromium, pages, shots):
     rep = probe_page(chromium, pages["maps"], pages["dir"])
-    assert_all_drawn(rep, 7)   # 5 paper maps, feasibility map, Pareto plot
+    assert_all_drawn(rep, 7)  # 5 paper maps, feasibility map, Pareto plot
     feas = [p for p in rep["plots"] if p["menus"] == 2]
     assert len(feas) == 1, "exactly one plot (the feasibility map) has the two menus"
     fid = feas[0]["id"]
@@ -233,14 +256,15 @@ def test_maps_page_draws_and_feasibility_dropdown_switches_views(chromium, pages
 
 def test_feasibility_map_alone_screenshot(chromium, pages, shots):
     """A page holding the feasibility map only, for a screenshot a reviewer can look at."""
-    from explorer.plots.maps import feasibility_map
-    from explorer.plots.report import render_page
-
     from explorer.cli import write_text_atomic
+    from explorer.plots.maps import feasibility_map
+    from explorer.plots.report_page import render_page
 
     page = pages["dir"] / "feasibility.html"
-    write_text_atomic(page, render_page("feasibility", [("Feasibility map",
-                                                         feasibility_map(pages["study"], pages["result"]))]))
+    write_text_atomic(
+        page,
+        render_page("feasibility", [("Feasibility map", feasibility_map(pages["study"], pages["result"]))]),
+    )
     rep = probe_page(chromium, page, pages["dir"])
     assert_all_drawn(rep, 1)
     screenshot(chromium, page, shots / "feasibility.png", pages["dir"], size=(1300, 900))
@@ -254,7 +278,9 @@ def test_probe_catches_errors_and_a_page_that_needs_the_network(chromium, tmp_pa
         "<!DOCTYPE html><html><head><meta charset='utf-8'>"
         "<script src='https://cdn.plot.ly/plotly-2.35.2.min.js'></script></head><body>"
         "<div id='p' class='plotly-graph-div'></div>"
-        "<script>Plotly.newPlot('p', [{y: [1, 2]}]);</script></body></html>", encoding="utf-8")
+        "<script>Plotly.newPlot('p', [{y: [1, 2]}]);</script></body></html>",
+        encoding="utf-8",
+    )
     rep = probe_page(chromium, page, tmp_path)
     assert rep["plotly"] == "undefined"
     assert any("Plotly" in e for e in rep["errors"]), rep["errors"]

@@ -11,7 +11,6 @@ import json
 from pathlib import Path
 
 import pytest
-
 from test_browser import assert_all_drawn, chromium, probe_page, shots  # noqa: F401  (fixtures)
 from test_datasheet_cli import _coarse_study
 

@@ -19,7 +19,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from test_browser import CHROMIUM_FLAGS, ROOT, chromium, run_chromium  # noqa: F401  (chromium is a fixture)
 
 #: the issue's targets: report size, and opening time here (a blank page opens in ~0.6 s here)
@@ -81,30 +80,36 @@ class Browser:
     time, where ``performance.now()`` stops while the page waits on promises."""
 
     def __init__(self, chromium: str, workdir: Path):
-        self._r_fd, w_browser = os.pipe()      # the browser writes to fd 4
-        r_browser, self._w_fd = os.pipe()      # the browser reads from fd 3
+        self._r_fd, w_browser = os.pipe()  # the browser writes to fd 4
+        r_browser, self._w_fd = os.pipe()  # the browser reads from fd 3
         self._profile = tempfile.mkdtemp(prefix="profile-", dir=workdir)
         flags = [f for f in CHROMIUM_FLAGS if f != "--headless"] + ["--headless=new"]
-        cmd = [chromium, *flags, f"--user-data-dir={self._profile}", "--remote-debugging-pipe",
-               "about:blank"]
+        cmd = [chromium, *flags, f"--user-data-dir={self._profile}", "--remote-debugging-pipe", "about:blank"]
 
-        def fds():                             # in the child: its fd 3 and 4, inheritable
-            r, w = os.dup(r_browser), os.dup(w_browser)    # above 4, so dup2 never hits itself
+        def fds():  # in the child: its fd 3 and 4, inheritable
+            r, w = os.dup(r_browser), os.dup(w_browser)  # above 4, so dup2 never hits itself
             os.dup2(r, 3)
             os.dup2(w, 4)
 
         self.t_start = time.perf_counter()
         # fds 3 and 4 are set up after the fork (dup2 makes them inheritable), so keep fds open
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL, preexec_fn=fds, close_fds=False)
+        self.proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            preexec_fn=fds,
+            close_fds=False,
+        )
         os.close(r_browser)
         os.close(w_browser)
         self._buf = b""
         self._id = 0
         self.session = None
 
-    def send(self, method: str, params: dict | None = None, session: str | None = None,
-             timeout: float = 60.0) -> dict:
+    def send(
+        self, method: str, params: dict | None = None, session: str | None = None, timeout: float = 60.0
+    ) -> dict:
         self._id += 1
         msg = {"id": self._id, "method": method, "params": params or {}}
         if session:
@@ -131,8 +136,12 @@ class Browser:
         self.session = self.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
 
     def evaluate(self, expression: str, timeout: float = 60.0):
-        res = self.send("Runtime.evaluate", {"expression": expression, "awaitPromise": True,
-                                             "returnByValue": True}, self.session, timeout)
+        res = self.send(
+            "Runtime.evaluate",
+            {"expression": expression, "awaitPromise": True, "returnByValue": True},
+            self.session,
+            timeout,
+        )
         assert "exceptionDetails" not in res, res
         return res["result"].get("value")
 
@@ -151,10 +160,12 @@ class Browser:
 
 
 #: resolves, in the page, with the navigation-relative time [ms] of its load event
-LOADED = ("new Promise(function (r) { if (document.readyState === 'complete') "
-          "r(performance.getEntriesByType('navigation')[0].loadEventEnd); else addEventListener('load', "
-          "function () { setTimeout(function () { r(performance.getEntriesByType('navigation')[0]"
-          ".loadEventEnd); }, 0); }); })")
+LOADED = (
+    "new Promise(function (r) { if (document.readyState === 'complete') "
+    "r(performance.getEntriesByType('navigation')[0].loadEventEnd); else addEventListener('load', "
+    "function () { setTimeout(function () { r(performance.getEntriesByType('navigation')[0]"
+    ".loadEventEnd); }, 0); }); })"
+)
 #: resolves with the navigation-relative time [ms] of the page's first plot drawn
 FIRST_PLOT = "window.explorerFirstPlot"
 
@@ -164,17 +175,20 @@ def _time_to(chromium, page: Path, workdir: Path, expression: str) -> tuple[floa
     since navigation, evaluated in ``page`` once it has loaded) says, and the page's times."""
     b = Browser(chromium, workdir)
     try:
-        b.send("Target.getTargets")                       # the browser is up
+        b.send("Target.getTargets")  # the browser is up
         b.open(page.as_uri())
         deadline = time.monotonic() + 60
-        while not b.evaluate(f"location.href === {json.dumps(page.as_uri())} && "
-                             "document.readyState === 'complete'"):
+        while not b.evaluate(
+            f"location.href === {json.dumps(page.as_uri())} && document.readyState === 'complete'"
+        ):
             assert time.monotonic() < deadline, f"{page} did not load"
             time.sleep(0.02)
-        value = b.evaluate(f"Promise.resolve({expression}).then(function (t) {{ return {{t: t, "
-                           "now: performance.now(), times: window.explorerTimes || null}; })")
+        value = b.evaluate(
+            f"Promise.resolve({expression}).then(function (t) {{ return {{t: t, "
+            "now: performance.now(), times: window.explorerTimes || null}; })"
+        )
         wall_now = time.perf_counter() - b.t_start
-        navigation_start = wall_now - value["now"] / 1e3     # browser start to navigation [s]
+        navigation_start = wall_now - value["now"] / 1e3  # browser start to navigation [s]
         return navigation_start + value["t"] / 1e3, value
     finally:
         b.close()
@@ -183,15 +197,15 @@ def _time_to(chromium, page: Path, workdir: Path, expression: str) -> tuple[floa
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory):
     # the paper study's own run, as `explorer run` makes it (its report is what the issue measures)
+    from explorer.inputs.study import load_study
     from explorer.pipeline import run_pipeline
-    from explorer.study import load_study
 
     out = tmp_path_factory.mktemp("paper-run")
     res = run_pipeline(load_study(ROOT / "studies" / "paper.toml"), out)
     return out, res
 
 
-@pytest.mark.slow   # the paper study end to end (tuning, confirmation) once for the module
+@pytest.mark.slow  # the paper study end to end (tuning, confirmation) once for the module
 def test_paper_report_is_light(paper_run):
     """Issue 15 item 8: the paper study's report.html <= 6 MB (12 MB before), plotly.js once."""
     out, _ = paper_run
@@ -213,14 +227,17 @@ def test_paper_report_opens_fast(chromium, paper_run, tmp_path):
     about 1 s of it)."""
     out, _ = paper_run
     blank = tmp_path / "blank.html"
-    blank.write_text("<!DOCTYPE html><html><head><meta charset='utf-8'></head><body>blank</body></html>",
-                     encoding="utf-8")
+    blank.write_text(
+        "<!DOCTYPE html><html><head><meta charset='utf-8'></head><body>blank</body></html>", encoding="utf-8"
+    )
     t_blank = min(_time_to(chromium, blank, tmp_path, LOADED)[0] for _ in range(3))
     runs = [_time_to(chromium, out / "report.html", tmp_path, FIRST_PLOT) for _ in range(3)]
     t_report, value = min(runs, key=lambda r: r[0])
     ratio = t_report / t_blank
-    print(f"blank page {t_blank:.2f} s, report to first plot {t_report:.2f} s = {ratio:.2f}x blank "
-          f"(target {OPENING_TARGET_S / BLANK_HERE_S:.1f}x); page times {value['times']}")
+    print(
+        f"blank page {t_blank:.2f} s, report to first plot {t_report:.2f} s = {ratio:.2f}x blank "
+        f"(target {OPENING_TARGET_S / BLANK_HERE_S:.1f}x); page times {value['times']}"
+    )
     assert ratio <= OPENING_TARGET_S / BLANK_HERE_S
 
 
@@ -240,7 +257,7 @@ def test_paper_report_draws_every_plot_and_pareto_fronts_are_monotone(chromium, 
         assert "lines" in f["mode"]
         assert all(b > a for a, b in zip(x, x[1:])), f"{f['bender']}: stroke margin not monotone {x}"
         assert all(b > a for a, b in zip(y, y[1:])), f"{f['bender']}: qvr_max not monotone {y}"
-    assert max(len(f["x"]) for f in fronts) >= 3    # a real front, not single points
+    assert max(len(f["x"]) for f in fronts) >= 3  # a real front, not single points
 
 
 def test_a_figure_from_plotlys_own_to_html_is_packed_and_drawn(chromium, tmp_path):
@@ -249,15 +266,15 @@ def test_a_figure_from_plotlys_own_to_html_is_packed_and_drawn(chromium, tmp_pat
     import plotly.graph_objects as go
     import plotly.io as pio
 
-    from explorer.io import write_text_atomic
-    from explorer.plots.report import render_page
+    from explorer.core.io import write_text_atomic
+    from explorer.plots.report_page import render_page
 
     own = go.Figure(go.Scatter(x=[0, 1, 2], y=[0, 1, 4], name="own"))
     other = go.Figure(go.Scatter(x=list(range(3000)), y=[v % 7 for v in range(3000)], name="other"))
     html_block = pio.to_html(other, include_plotlyjs=False, full_html=False, div_id="other-fig")
     page = tmp_path / "mixed.html"
     text = render_page("mixed", [("own", own), ("other", f'<div class="figure">{html_block}</div>')])
-    assert "Plotly.newPlot(" not in text.split('id="explorer-plotlyjs"')[0]     # packed, not inline
+    assert "Plotly.newPlot(" not in text.split('id="explorer-plotlyjs"')[0]  # packed, not inline
     assert text.count('class="explorer-inline"') == 1
     write_text_atomic(page, text)
     rep, _ = _open(chromium, page, tmp_path)

@@ -14,16 +14,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from explorer.caldata import calibrated_study_toml, calibration_from_dict, load_calibration
-from explorer.calibration import (CalibrationData, HistoryDatum, design_system, fit, pool_mapper, serial_mapper,
-                                synthetic_data)
-from explorer.cli.main import main
-from explorer.errors import StudyError
-from explorer.io import read_text_file
-from explorer.plots.calibration import calibration_page
-from explorer.study import load_study
-from explorer.transient import SineTest, StepTest, simulate
-from explorer.unknowns import Unknown, apply_unknowns, unknown_by_name
+from explorer.analysis.calibration.fitting import (
+    CalibrationData,
+    design_system,
+    fit,
+    pool_mapper,
+    serial_mapper,
+    synthetic_data,
+)
+from explorer.cli.commands import main
+from explorer.core.errors import StudyError
+from explorer.core.io import read_text_file
+from explorer.inputs.calibration_file import calibrated_study_toml, calibration_from_dict, load_calibration
+from explorer.inputs.study import load_study
+from explorer.physics.transient import SineTest, StepTest, simulate
+from explorer.physics.unknowns import Unknown, apply_unknowns, unknown_by_name
+from explorer.plots.calibration_figures import calibration_page
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "studies" / "calibration" / "paper_rig.toml"
@@ -55,14 +61,24 @@ def _wanted(tests):
 @pytest.fixture(scope="module")
 def filter_fit(system):
     """N (and xi) fitted to the paper's step and sine metrics made at N = 4000 1/s, xi = 1.45."""
-    tests = {"step_0.3mm": StepTest(step=0.3e-3, repeats=2), "step_1mm": StepTest(step=1e-3, repeats=1),
-             "sine_50Hz": SineTest(frequency=50.0, amplitude=1e-3), "sine_100Hz": SineTest(frequency=100.0,
-                                                                                           amplitude=1e-3)}
+    tests = {
+        "step_0.3mm": StepTest(step=0.3e-3, repeats=2),
+        "step_1mm": StepTest(step=1e-3, repeats=1),
+        "sine_50Hz": SineTest(frequency=50.0, amplitude=1e-3),
+        "sine_100Hz": SineTest(frequency=100.0, amplitude=1e-3),
+    }
     truth = {"filter_coefficient": 4000.0, "xi": 1.45}
     data = CalibrationData(tests, synthetic_data(system, tests, _wanted(tests), truth, seed=3))
     params = [unknown_by_name("filter_coefficient"), unknown_by_name("xi")]
-    res = fit(system, data, params, holdout=["step_0.3mm"], starts=1, max_nfev=15,
-              requirements={"q_null_lpm": 0.06, "hold_ripple_um": 20.0})
+    res = fit(
+        system,
+        data,
+        params,
+        holdout=["step_0.3mm"],
+        starts=1,
+        max_nfev=15,
+        requirements={"q_null_lpm": 0.06, "hold_ripple_um": 20.0},
+    )
     return res, truth
 
 
@@ -110,8 +126,9 @@ def test_beta_is_undetermined_when_only_the_largest_step_is_given(system):
     assert any("bw_beta is not determined" in w for w in res.warnings)
     # an undetermined estimate is not passed on: the calibrated values leave it at the study's
     assert res.undetermined == ("bw_beta",) and "bw_beta" not in res.calibrated_values
-    text = calibrated_study_toml('[pilot]\nbw_dv = 0.24\n', res.calibrated_values, res.unknowns,
-                                 undetermined=res.undetermined)
+    text = calibrated_study_toml(
+        "[pilot]\nbw_dv = 0.24\n", res.calibrated_values, res.unknowns, undetermined=res.undetermined
+    )
     assert "bw_beta" not in text.split("\n", 1)[1] and "kept at the study's value: bw_beta" in text
 
 
@@ -122,9 +139,10 @@ def test_a_fit_that_lifts_the_valve_at_null_says_so(system):
     wide = Unknown("bw_dv", "pilot.bw_dv", 0.12, 0.45, "")
     tests = {"step_1mm": StepTest(step=1e-3, repeats=2)}
     wanted = [("step_1mm", "rise_time_ms", 0.1), ("step_1mm", "q_null_lpm", 0.005)]
-    data = CalibrationData(tests, synthetic_data(system, tests, wanted, {"bw_dv": 0.40}, seed=2, unknowns=(wide,)))
-    res = fit(system, data, [wide], starts=1, max_nfev=10, profile="none",
-              requirements={"q_null_lpm": 0.06})
+    data = CalibrationData(
+        tests, synthetic_data(system, tests, wanted, {"bw_dv": 0.40}, seed=2, unknowns=(wide,))
+    )
+    res = fit(system, data, [wide], starts=1, max_nfev=10, profile="none", requirements={"q_null_lpm": 0.06})
     est = res.values["bw_dv"]
     assert est > 0.3
     assert any("lifts off its seat at null" in w for w in res.warnings), res.warnings
@@ -149,19 +167,37 @@ def test_fit_to_a_time_history_recovers_the_filter(system, tmp_path, study):
         for t, r, v in zip(sel["t_ms"], sel["X_ref_mm"], x):
             w.writerow([f"{t:.6g}", f"{r:.6g}", f"{v:.6g}"])
     spec = calibration_from_dict(
-        {"design": {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"},
-         "fit": {"parameters": ["filter_coefficient"], "starts": 1, "max_nfev": 10},
-         "test": [{"name": "step", "step": "0.5 mm", "repeats": 1, "history": "step.csv",
-                   "uncertainty": {"X_mm": "5 um"}}]}, study, where="cal.toml", base=tmp_path)
+        {
+            "design": {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"},
+            "fit": {"parameters": ["filter_coefficient"], "starts": 1, "max_nfev": 10},
+            "test": [
+                {
+                    "name": "step",
+                    "step": "0.5 mm",
+                    "repeats": 1,
+                    "history": "step.csv",
+                    "uncertainty": {"X_mm": "5 um"},
+                }
+            ],
+        },
+        study,
+        where="cal.toml",
+        base=tmp_path,
+    )
     out = fit(system, spec.data, spec.parameters, starts=1, max_nfev=10, profile="none")
     row = out.parameters.iloc[0]
     assert row["low_95"] <= truth["filter_coefficient"] <= row["high_95"], row["statement"]
-    assert out.residuals.iloc[0]["residual_fit"] < 2.0      # rms of the normalised residuals
+    assert out.residuals.iloc[0]["residual_fit"] < 2.0  # rms of the normalised residuals
 
 
 def test_serial_equals_parallel(system):
-    tests = {"step_1mm": StepTest(step=1e-3, repeats=1), "sine_50Hz": SineTest(frequency=50.0, amplitude=1e-3)}
-    data = CalibrationData(tests, synthetic_data(system, tests, _wanted(tests), {"filter_coefficient": 5000.0}))
+    tests = {
+        "step_1mm": StepTest(step=1e-3, repeats=1),
+        "sine_50Hz": SineTest(frequency=50.0, amplitude=1e-3),
+    }
+    data = CalibrationData(
+        tests, synthetic_data(system, tests, _wanted(tests), {"filter_coefficient": 5000.0})
+    )
     kw = dict(starts=1, max_nfev=6, profile="none")
     a = fit(system, data, [unknown_by_name("filter_coefficient")], mapper=serial_mapper, **kw)
     b = fit(system, data, [unknown_by_name("filter_coefficient")], mapper=pool_mapper(2), **kw)
@@ -185,55 +221,98 @@ def test_cli_writes_a_calibrated_study_every_command_reads(tmp_path, capsys, stu
     data = tomllib.loads(EXAMPLE.read_text())
     cal = tmp_path / "cal.toml"
     metrics = (ROOT / "studies" / "calibration" / "paper_rig_metrics.csv").resolve()
-    cal.write_text(EXAMPLE.read_text().replace('file = "paper_rig_metrics.csv"', f'file = "{metrics}"')
-                   .replace('parameters = ["filter_coefficient", "bw_dv", "xi", "omega_n"]',
-                            'parameters = ["filter_coefficient"]\nprofile = "none"\nmax_nfev = 8')
-                   .replace("starts = 2", "starts = 1"))
+    cal.write_text(
+        EXAMPLE.read_text()
+        .replace('file = "paper_rig_metrics.csv"', f'file = "{metrics}"')
+        .replace(
+            'parameters = ["filter_coefficient", "bw_dv", "xi", "omega_n"]',
+            'parameters = ["filter_coefficient"]\nprofile = "none"\nmax_nfev = 8',
+        )
+        .replace("starts = 2", "starts = 1")
+    )
     assert data["fit"]["holdout"] == ["step_0.7mm"]
     out = tmp_path / "out"
-    rc = main(["calibrate", str(ROOT / "studies" / "paper.toml"), "--data", str(cal), "--out", str(out),
-               "--jobs", "1"])
+    rc = main(
+        [
+            "calibrate",
+            str(ROOT / "studies" / "paper.toml"),
+            "--data",
+            str(cal),
+            "--out",
+            str(out),
+            "--jobs",
+            "1",
+        ]
+    )
     text = capsys.readouterr().out
     assert rc == 0
     assert "hold-out prediction (step_0.7mm)" in text
-    for f in ("calibration.html", "parameters.csv", "residuals.csv", "consequences.csv", "calibration.json",
-              "calibrated_study.toml"):
+    for f in (
+        "calibration.html",
+        "parameters.csv",
+        "residuals.csv",
+        "consequences.csv",
+        "calibration.json",
+        "calibrated_study.toml",
+    ):
         assert (out / f).is_file(), f
     new = load_study(out / "calibrated_study.toml")
     assert new.name == "paper_calibrated"
     fitted = float(next(csv.DictReader(open(out / "parameters.csv")))["estimate"])
     assert math.isclose(new.controller.filter_coefficient, fitted, rel_tol=1e-5)
     assert new.controller.filter_coefficient != study.controller.filter_coefficient
-    assert "# calibrated" in (out / "calibrated_study.toml").read_text()   # comments and layout kept
+    assert "# calibrated" in (out / "calibrated_study.toml").read_text()  # comments and layout kept
     assert "# The paper's study" in (out / "calibrated_study.toml").read_text()
 
 
 # ---- the loader: file, row, column, value, what is allowed --------------------------------
 
+
 def _base(**over):
-    d = {"design": {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"},
-         "fit": {"parameters": ["filter_coefficient"]},
-         "test": [{"name": "s1", "step": "1 mm"}],
-         "metric": [{"test": "s1", "metric": "rise_time_ms", "value": 5.5, "uncertainty": 0.2}]}
+    d = {
+        "design": {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"},
+        "fit": {"parameters": ["filter_coefficient"]},
+        "test": [{"name": "s1", "step": "1 mm"}],
+        "metric": [{"test": "s1", "metric": "rise_time_ms", "value": 5.5, "uncertainty": 0.2}],
+    }
     d.update(over)
     return d
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"fit": {"parameters": ["filter_coeficient"]}}, "did you mean 'filter_coefficient'"),
-    ({"fit": {"parameters": ["xi"], "starts": 0}}, "[fit].starts: 0; must be a whole number from 1 to 64"),
-    ({"fit": {"parameters": ["xi"], "holdout": ["s1"]}}, "leaves no measured test to fit"),
-    ({"fit": {"parameters": ["xi"], "bounds": {"xi": {"min": 1.6, "max": 1.5}}}}, "min 1.6 must be below max 1.5"),
-    ({"design": {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR09"}}, "unknown bender 'CMBR09'"),
-    ({"test": [{"name": "s1", "step": "2 mm"}]}, "within the spool stroke 1 mm"),
-    ({"test": [{"name": "s1", "sine": "50 Hz", "step": "1 mm"}]}, "exactly one of 'step'"),
-    ({"metric": [{"test": "s1", "metric": "rise_time", "value": 5.5, "uncertainty": 0.2}]},
-     "metric 'rise_time' is not one a step test reports"),
-    ({"metric": [{"test": "s2", "metric": "rise_time_ms", "value": 5.5, "uncertainty": 0.2}]}, "test 's2'"),
-    ({"metric": [{"test": "s1", "metric": "rise_time_ms", "value": 5.5, "uncertainty": 0}]}, "must be > 0"),
-    ({"metric": [{"test": "s1", "metric": "rise_time_ms", "value": float("nan"), "uncertainty": 1}]},
-     "must be a finite number"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"fit": {"parameters": ["filter_coeficient"]}}, "did you mean 'filter_coefficient'"),
+        (
+            {"fit": {"parameters": ["xi"], "starts": 0}},
+            "[fit].starts: 0; must be a whole number from 1 to 64",
+        ),
+        ({"fit": {"parameters": ["xi"], "holdout": ["s1"]}}, "leaves no measured test to fit"),
+        (
+            {"fit": {"parameters": ["xi"], "bounds": {"xi": {"min": 1.6, "max": 1.5}}}},
+            "min 1.6 must be below max 1.5",
+        ),
+        ({"design": {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR09"}}, "unknown bender 'CMBR09'"),
+        ({"test": [{"name": "s1", "step": "2 mm"}]}, "within the spool stroke 1 mm"),
+        ({"test": [{"name": "s1", "sine": "50 Hz", "step": "1 mm"}]}, "exactly one of 'step'"),
+        (
+            {"metric": [{"test": "s1", "metric": "rise_time", "value": 5.5, "uncertainty": 0.2}]},
+            "metric 'rise_time' is not one a step test reports",
+        ),
+        (
+            {"metric": [{"test": "s2", "metric": "rise_time_ms", "value": 5.5, "uncertainty": 0.2}]},
+            "test 's2'",
+        ),
+        (
+            {"metric": [{"test": "s1", "metric": "rise_time_ms", "value": 5.5, "uncertainty": 0}]},
+            "must be > 0",
+        ),
+        (
+            {"metric": [{"test": "s1", "metric": "rise_time_ms", "value": float("nan"), "uncertainty": 1}]},
+            "must be a finite number",
+        ),
+    ],
+)
 def test_bad_calibration_tables_name_what_is_wrong(study, change, message):
     with pytest.raises(StudyError) as exc:
         calibration_from_dict(_base(**change), study, where="cal.toml")
@@ -255,7 +334,9 @@ def test_bad_history_and_metrics_files_name_file_row_and_column(study, tmp_path)
         calibration_from_dict(_base(test=[t]), study, where="cal.toml", base=tmp_path)
     (tmp_path / "m.csv").write_text("test,metric,value,uncertainty\ns1,rise_time_ms,5.5,x\n")
     with pytest.raises(StudyError, match=r"m\.csv, row 2, column 'uncertainty'"):
-        calibration_from_dict(_base(metric=[], metrics={"file": "m.csv"}), study, where="cal.toml", base=tmp_path)
+        calibration_from_dict(
+            _base(metric=[], metrics={"file": "m.csv"}), study, where="cal.toml", base=tmp_path
+        )
 
 
 def test_input_files_must_be_regular_files(tmp_path):
@@ -279,7 +360,9 @@ def test_input_files_must_be_regular_files(tmp_path):
 def test_cli_user_error_is_one_line(tmp_path, capsys):
     bad = tmp_path / "cal.toml"
     bad.write_text('[design]\nA_r0 = "0.1 mm^2"\nd = "1 mm"\nbender = "CMBR08"\n[fit]\nparameters = ["N"]\n')
-    rc = main(["calibrate", str(ROOT / "studies" / "paper.toml"), "--data", str(bad), "--out", str(tmp_path / "o")])
+    rc = main(
+        ["calibrate", str(ROOT / "studies" / "paper.toml"), "--data", str(bad), "--out", str(tmp_path / "o")]
+    )
     err = capsys.readouterr().err
     assert rc == 2
     assert err.count("\n") == 1 and "unknown parameter 'N'" in err

@@ -10,13 +10,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from explorer.testbench import DatasheetSpec, build_datasheet, frequency_response_jobs, serial_runner
-from explorer.transient import SineTest, simulate
-from explorer.transient.flowcurve import flow_curve, hold_test, load_flow, triangle_test
-from explorer.transient.freqresp import crossing, refinement_frequencies, unwrap_lag
-from explorer.transient.leakage import main_stage_leakage, quiescent_flow
-from explorer.transient.linearfit import fit_second_order, second_order_response
-from explorer.transient.paper import paper_system
+from explorer.analysis.bench.testbench import (
+    DatasheetSpec,
+    build_datasheet,
+    frequency_response_jobs,
+    serial_runner,
+)
+from explorer.physics.transient import SineTest, simulate
+from explorer.physics.transient.flowcurve import flow_curve, hold_test, load_flow, triangle_test
+from explorer.physics.transient.freqresp import crossing, refinement_frequencies, unwrap_lag
+from explorer.physics.transient.leakage import main_stage_leakage, quiescent_flow
+from explorer.physics.transient.linearfit import fit_second_order, second_order_response
+from explorer.physics.transient.paper import paper_system
 
 
 @pytest.fixture(scope="module")
@@ -38,9 +43,16 @@ def test_frequency_point_at_1mm_50Hz_equals_a_direct_sine_simulation(system):
 
 @pytest.fixture(scope="module")
 def coarse(system):
-    spec = DatasheetSpec(amplitudes_pct=(5.0, 90.0), frequencies_Hz=(5.0, 30.0, 100.0, 200.0, 400.0), refine=1,
-                         steps_pct=(100.0,), step_repeats=1, sweep_time_s=0.2,
-                         leakage_positions_pct=(-50.0, -10.0, 0.0, 10.0, 50.0), supply_factors=(1.0,))
+    spec = DatasheetSpec(
+        amplitudes_pct=(5.0, 90.0),
+        frequencies_Hz=(5.0, 30.0, 100.0, 200.0, 400.0),
+        refine=1,
+        steps_pct=(100.0,),
+        step_repeats=1,
+        sweep_time_s=0.2,
+        leakage_positions_pct=(-50.0, -10.0, 0.0, 10.0, 50.0),
+        supply_factors=(1.0,),
+    )
     return build_datasheet(system, spec, name="paper")
 
 
@@ -66,14 +78,27 @@ def test_small_amplitude_is_not_slower_than_large(coarse):
 
 def test_summary_has_the_contract_keys(coarse):
     s = coarse.summary
-    for key in ("amplitudes", "hysteresis_pct", "threshold_pct", "q_null_lpm", "quiescent_flow_max_lpm",
-                "flow_gain_null_lpm_per_mm", "linearity_error_pct", "symmetry_error_pct", "rise_time_ms",
-                "transfer_function"):
+    for key in (
+        "amplitudes",
+        "hysteresis_pct",
+        "threshold_pct",
+        "q_null_lpm",
+        "quiescent_flow_max_lpm",
+        "flow_gain_null_lpm_per_mm",
+        "linearity_error_pct",
+        "symmetry_error_pct",
+        "rise_time_ms",
+        "transfer_function",
+    ):
         assert key in s
     assert set(s["amplitudes"][0]) >= {"amplitude_pct", "amplitude_mm", "f_minus3dB_Hz", "f_minus90deg_Hz"}
     assert {"omega_n_rad_s", "zeta"} <= set(s["transfer_function"])
-    assert list(coarse.frequency_response.columns[:4]) == ["amplitude_pct", "frequency_Hz", "amplitude_ratio_db",
-                                                           "phase_lag_deg"]
+    assert list(coarse.frequency_response.columns[:4]) == [
+        "amplitude_pct",
+        "frequency_Hz",
+        "amplitude_ratio_db",
+        "phase_lag_deg",
+    ]
     assert coarse.failures == []
 
 
@@ -82,7 +107,13 @@ def test_leakage_curve_peaks_at_null(coarse, system):
     assert lk["total_lpm"].idxmax() == 0.0
     # the main-stage part at null is eq (5) with A_r,s = b c (eq 4) on both paths, computed here
     op, oil, ms = system.operating_point, system.oil, system.main_stage
-    q = 2 * 0.7 * ms.slot_width * ms.radial_clearance * math.sqrt((op.supply_pressure - op.tank_pressure) / oil.density)
+    q = (
+        2
+        * 0.7
+        * ms.slot_width
+        * ms.radial_clearance
+        * math.sqrt((op.supply_pressure - op.tank_pressure) / oil.density)
+    )
     assert lk.loc[0.0, "main_stage_lpm"] == pytest.approx(q * 6e4, rel=1e-9)
     # the pilot part at null: the fixed orifice in series with the roughness leakage, both valves
     assert lk.loc[0.0, "pilot_lpm"] == pytest.approx(2 * system.null_leakage_analytic() * 6e4, rel=0.05)
@@ -103,7 +134,7 @@ def test_flow_gain_at_mid_stroke_is_eq5(system):
     op, oil = system.operating_point, system.oil
     k = 0.7 * system.main_stage.slot_width * math.sqrt((op.supply_pressure - op.tank_pressure) / oil.density)
     assert fc.flow_gain_mid == pytest.approx(k, rel=0.03)
-    assert fc.rated_flow == pytest.approx(65.8 / 6e4, rel=0.01)  # MODEL.md: Q_max = 65.8 L/min
+    assert fc.rated_flow == pytest.approx(65.8 / 6e4, rel=0.01)  # docs/model.md: Q_max = 65.8 L/min
     assert fc.symmetry_pct < 1.0
 
 
@@ -112,7 +143,11 @@ class _Sys:
 
     def __init__(self, system):
         self.main_stage, self.operating_point, self.oil, self.pilot = (
-            system.main_stage, system.operating_point, system.oil, system.pilot)
+            system.main_stage,
+            system.operating_point,
+            system.oil,
+            system.pilot,
+        )
 
 
 def test_hysteresis_of_a_synthetic_loop_is_its_shift(system):
@@ -196,15 +231,23 @@ def test_api_returns_pandas_tables():
     import pandas as pd
 
     import explorer
-    from explorer.study import load_study
+    from explorer.inputs.study import load_study
 
     study = load_study(Path(__file__).resolve().parents[1] / "studies" / "paper.toml")
     design = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"}
     fr = explorer.frequency_response(study, design, amplitudes=[90], frequencies=[5, 100], refine=0)
     assert isinstance(fr, pd.DataFrame) and list(fr["frequency_Hz"]) == [5.0, 100.0]
     assert isinstance(fr.attrs["amplitudes"], pd.DataFrame)
-    spec = DatasheetSpec(amplitudes_pct=(90.0,), frequencies_Hz=(5.0, 100.0), refine=0, steps_pct=(100.0,),
-                         step_repeats=1, sweep_time_s=0.2, leakage_positions_pct=(0.0,), supply_factors=(1.0,))
+    spec = DatasheetSpec(
+        amplitudes_pct=(90.0,),
+        frequencies_Hz=(5.0, 100.0),
+        refine=0,
+        steps_pct=(100.0,),
+        step_repeats=1,
+        sweep_time_s=0.2,
+        leakage_positions_pct=(0.0,),
+        supply_factors=(1.0,),
+    )
     ds = explorer.datasheet(study, design, spec=spec)
     assert isinstance(ds.headline, pd.DataFrame) and isinstance(ds.leakage, pd.DataFrame)
     assert ds.summary["reference"]["rise_time_ms"] == 7.0
@@ -215,29 +258,44 @@ def test_null_leakage_is_measured_after_motion_at_every_supply(system):
     motion: at 1.3 x supply 0.30 L/min against 0.49 after one 1 mm step. Now it is the largest
     step's last return to zero, as the confirmation measures it; the at-rest figure is kept,
     labelled. No hold from rest is simulated at the other supplies any more."""
-    from explorer.transient.benches import StepTest
-    from explorer.testbench import datasheet_jobs
+    from explorer.analysis.bench.testbench import datasheet_jobs
+    from explorer.physics.transient.benches import StepTest
 
-    spec = DatasheetSpec(amplitudes_pct=(90.0,), frequencies_Hz=(100.0,), refine=0, steps_pct=(100.0,),
-                         step_repeats=1, sweep_time_s=0.2, leakage_positions_pct=(0.0,), supply_factors=(1.0, 1.3),
-                         sensitivity_amplitude_pct=90.0)
+    spec = DatasheetSpec(
+        amplitudes_pct=(90.0,),
+        frequencies_Hz=(100.0,),
+        refine=0,
+        steps_pct=(100.0,),
+        step_repeats=1,
+        sweep_time_s=0.2,
+        leakage_positions_pct=(0.0,),
+        supply_factors=(1.0, 1.3),
+        sensitivity_amplitude_pct=90.0,
+    )
     jobs = datasheet_jobs(system, spec)
     assert [j.label for j in jobs if j.kind == "hold"] == ["hold|0|1"]
     ds = build_datasheet(system, spec, name="paper")
     assert ds.failures == []
     sens = ds.sensitivity.set_index("supply_factor")
     high = system.with_(operating_point__supply_pressure=system.operating_point.supply_pressure * 1.3)
-    after = simulate(high, StepTest(step=1e-3, repeats=1)).metrics["q_null_total_lpm"]   # both valves
+    after = simulate(high, StepTest(step=1e-3, repeats=1)).metrics["q_null_total_lpm"]  # both valves
     rest = simulate(high, hold_test(0.0))
     h = rest.history()
-    at_rest = quiescent_flow(h["t"], {k: np.asarray(h[k]) for k in ("X", "qv_l", "qv_r")}, high, 40e-3)["pilot"] * 6e4
-    assert after > 1.2 * at_rest                       # the two states differ on this design
+    at_rest = (
+        quiescent_flow(h["t"], {k: np.asarray(h[k]) for k in ("X", "qv_l", "qv_r")}, high, 40e-3)["pilot"]
+        * 6e4
+    )
+    assert after > 1.2 * at_rest  # the two states differ on this design
     assert sens.loc[1.3, "q_null_pilot_lpm"] == pytest.approx(after, rel=0.05)
     one = simulate(system, StepTest(step=1e-3, repeats=1)).metrics["q_null_total_lpm"]
     assert ds.summary["q_null_pilot_lpm"] == pytest.approx(one, rel=0.05)
     assert sens.loc[1.0, "q_null_pilot_lpm"] == ds.summary["q_null_pilot_lpm"]
     assert "after the last return to zero" in ds.summary["q_null_measured"]
     # the hold from rest is still reported, and named so
-    assert ds.summary["q_null_pilot_at_rest_lpm"] == pytest.approx(ds.leakage.set_index("position_pct").loc[0.0, "pilot_lpm"])
+    assert ds.summary["q_null_pilot_at_rest_lpm"] == pytest.approx(
+        ds.leakage.set_index("position_pct").loc[0.0, "pilot_lpm"]
+    )
     figures = dict(zip(ds.headline["figure"], ds.headline["value"]))
-    assert any("after the steps" in f for f in figures) and any("at rest before any motion" in f for f in figures)
+    assert any("after the steps" in f for f in figures) and any(
+        "at rest before any motion" in f for f in figures
+    )

@@ -14,17 +14,25 @@ from pathlib import Path
 
 import pytest
 
+from explorer.inputs.study import study_from_dict
+from explorer.physics.transient.paper import paper_system
 from explorer.pipeline import run_pipeline
-from explorer.pipeline.datasheet import write_design_datasheet
-from explorer.study import load_study, study_from_dict
-from explorer.transient.paper import paper_system
+from explorer.pipeline.datasheets import write_design_datasheet
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "studies" / "paper.toml"
 
 #: a coarse [datasheet] table (the defaults take ~120 simulations)
-COARSE = {"amplitudes": [5, 90], "frequencies": [5, 50, 200, 400], "refine": 1, "steps": [50, 100],
-          "step_repeats": 1, "sweep_time": "0.2 s", "leakage_positions": [-50, 0, 50], "supply_factors": [1.0]}
+COARSE = {
+    "amplitudes": [5, 90],
+    "frequencies": [5, 50, 200, 400],
+    "refine": 1,
+    "steps": [50, 100],
+    "step_repeats": 1,
+    "sweep_time": "0.2 s",
+    "leakage_positions": [-50, 0, 50],
+    "supply_factors": [1.0],
+}
 
 
 def _coarse_study(**ranking):
@@ -34,25 +42,52 @@ def _coarse_study(**ranking):
     data.pop("reference_designs", None)
     data["tests"] = {"steps": ["1 mm"], "sines": []}
     data["requirements"] = {"rise_time_ms": "<= 7"}
-    data["tuning"] = {"mode": "fixed"}   # the study's gains: tuning (issue 11) costs ~20 s here
+    data["tuning"] = {"mode": "fixed"}  # the study's gains: tuning (issue 11) costs ~20 s here
     data["ranking"] = {**data.get("ranking", {}), **ranking}
     return study_from_dict(data, str(PAPER), PAPER.parent)
 
 
 def test_cli_writes_the_contract_files(tmp_path):
     out = tmp_path / "ds"
-    cmd = [sys.executable, "-m", "explorer.cli", "datasheet", str(PAPER), "--Ar0", "0.1", "--d", "1",
-           "--bender", "CMBR08", "--out", str(out), "--amplitudes", "5,90", "--frequencies", "5,50,200,400",
-           "--backend", "serial"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "explorer.cli",
+        "datasheet",
+        str(PAPER),
+        "--Ar0",
+        "0.1",
+        "--d",
+        "1",
+        "--bender",
+        "CMBR08",
+        "--out",
+        str(out),
+        "--amplitudes",
+        "5,90",
+        "--frequencies",
+        "5,50,200,400",
+        "--backend",
+        "serial",
+    ]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert r.returncode in (0, 3), r.stderr
     assert "rise time" in r.stdout and "reference valve" in r.stdout
     for name in ("datasheet.html", "datasheet.json", "frequency_response.csv"):
         assert (out / name).is_file()
     s = json.loads((out / "datasheet.json").read_text())
-    for key in ("amplitudes", "hysteresis_pct", "threshold_pct", "q_null_lpm", "quiescent_flow_max_lpm",
-                "flow_gain_null_lpm_per_mm", "linearity_error_pct", "symmetry_error_pct", "rise_time_ms",
-                "transfer_function"):
+    for key in (
+        "amplitudes",
+        "hysteresis_pct",
+        "threshold_pct",
+        "q_null_lpm",
+        "quiescent_flow_max_lpm",
+        "flow_gain_null_lpm_per_mm",
+        "linearity_error_pct",
+        "symmetry_error_pct",
+        "rise_time_ms",
+        "transfer_function",
+    ):
         assert key in s, key
     assert [a["amplitude_pct"] for a in s["amplitudes"]] == [5.0, 90.0]
     assert {"amplitude_pct", "amplitude_mm", "f_minus3dB_Hz", "f_minus90deg_Hz"} <= set(s["amplitudes"][0])
@@ -69,8 +104,23 @@ def test_cli_writes_the_contract_files(tmp_path):
 
 
 def test_cli_bad_amplitude_is_one_line(tmp_path):
-    cmd = [sys.executable, "-m", "explorer.cli", "datasheet", str(PAPER), "--Ar0", "0.1", "--d", "1",
-           "--bender", "CMBR08", "--out", str(tmp_path), "--amplitudes", "5,abc"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "explorer.cli",
+        "datasheet",
+        str(PAPER),
+        "--Ar0",
+        "0.1",
+        "--d",
+        "1",
+        "--bender",
+        "CMBR08",
+        "--out",
+        str(tmp_path),
+        "--amplitudes",
+        "5,abc",
+    ]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     assert "--amplitudes" in r.stderr and "Traceback" not in r.stderr
@@ -78,14 +128,29 @@ def test_cli_bad_amplitude_is_one_line(tmp_path):
 
 def test_cli_amplitude_over_100_says_percent_once(tmp_path):
     """The message said "%%" (argparse's escape, in a message argparse does not format)."""
-    from explorer.cli import main
     import contextlib
     import io
 
+    from explorer.cli import main
+
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
-        rc = main(["datasheet", str(PAPER), "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08",
-                   "--out", str(tmp_path), "--amplitudes", "5,150"])
+        rc = main(
+            [
+                "datasheet",
+                str(PAPER),
+                "--Ar0",
+                "0.1",
+                "--d",
+                "1",
+                "--bender",
+                "CMBR08",
+                "--out",
+                str(tmp_path),
+                "--amplitudes",
+                "5,150",
+            ]
+        )
     assert rc == 2
     assert "% of the stroke, at most 100" in err.getvalue() and "%%" not in err.getvalue()
 

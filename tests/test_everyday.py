@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # ---- item 7: the Pareto plot along the front ---------------------------------------------------
 
+
 def test_pareto_front_is_drawn_in_order_along_the_front_with_dominated_points_apart():
     """An optimiser's per-bender table rises then falls (more pilot flow, less margin past the
     best point): the line joins the rising branch in qvr order, the falling branch is markers."""
@@ -26,8 +27,9 @@ def test_pareto_front_is_drawn_in_order_along_the_front_with_dominated_points_ap
 
     q = [1.30, 1.18, 1.25, 1.35, 1.20]
     m = [18.0, 2.0, 19.0, 17.0, 16.0]
-    df = pd.DataFrame({"bender": "CMBR08", "qvr_max_lpm": q, "stroke_margin_um": m,
-                       "d_mm": 0.8, "A_r0_mm2": 0.1})
+    df = pd.DataFrame(
+        {"bender": "CMBR08", "qvr_max_lpm": q, "stroke_margin_um": m, "d_mm": 0.8, "A_r0_mm2": 0.1}
+    )
     fig = pareto.pareto_figure(pareto=df)
     line = [t for t in fig.data if "lines" in t.mode]
     assert len(line) == 1
@@ -42,8 +44,12 @@ def test_front_order_is_the_non_dominated_set():
     on, off = pareto.front_order(q, m)
     # brute force: a point is dominated when another has no more flow and more margin (or less
     # flow and no less margin)
-    dominated = {i for i in range(300) for j in range(300)
-                 if (q[j] <= q[i] and m[j] > m[i]) or (q[j] < q[i] and m[j] >= m[i])}
+    dominated = {
+        i
+        for i in range(300)
+        for j in range(300)
+        if (q[j] <= q[i] and m[j] > m[i]) or (q[j] < q[i] and m[j] >= m[i])
+    }
     assert set(on) == set(range(300)) - dominated and set(off) == dominated
     assert np.all(np.diff(q[on]) > 0) and np.all(np.diff(m[on]) > 0)
 
@@ -56,7 +62,7 @@ PAPER = str(ROOT / "studies" / "paper.toml")
 def _cli_json(capsys, argv):
     import json
 
-    from explorer.cli.main import main
+    from explorer.cli.commands import main
 
     assert main(argv) == 0
     return json.loads(capsys.readouterr().out)
@@ -76,11 +82,12 @@ def test_cli_options_take_quantities_with_units(capsys):
     assert si["A_r0_mm2"] == pytest.approx(0.2) and si["d_mm"] == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("option, value, unit", [("--Ar0", "2e-7", "mm^2"), ("--d", "1e-5", "mm"),
-                                                 ("--Ar0", "5e5", "mm^2")])
+@pytest.mark.parametrize(
+    "option, value, unit", [("--Ar0", "2e-7", "mm^2"), ("--d", "1e-5", "mm"), ("--Ar0", "5e5", "mm^2")]
+)
 def test_cli_refuses_an_implausible_bare_number_naming_the_unit(capsys, option, value, unit):
     """Item 3: SI typed by mistake (2e-7 for mm²) is an error (status 2) naming the expected unit."""
-    from explorer.cli.main import main
+    from explorer.cli.commands import main
 
     argv = ["evaluate", PAPER, "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08"]
     argv[argv.index(option) + 1] = value
@@ -92,7 +99,7 @@ def test_cli_refuses_an_implausible_bare_number_naming_the_unit(capsys, option, 
 
 
 def test_cli_refuses_a_quantity_of_the_wrong_dimension(capsys):
-    from explorer.cli.main import main
+    from explorer.cli.commands import main
 
     with pytest.raises(SystemExit) as exc:
         main(["evaluate", PAPER, "--Ar0", "0.2 mm", "--d", "1", "--bender", "CMBR08"])
@@ -101,12 +108,12 @@ def test_cli_refuses_a_quantity_of_the_wrong_dimension(capsys):
 
 def test_simulate_sine_takes_the_study_amplitude_unless_given(tmp_path, monkeypatch, capsys):
     """Item 2: no hidden 1 mm: the study's [tests] sine_amplitude, or --amplitude (with units)."""
-    import explorer.cli.simulate as sim
-
     import re
 
+    import explorer.cli.cmd_simulate as sim
+
     text = (ROOT / "studies" / "paper.toml").read_text(encoding="utf-8")
-    text, n = re.subn(r'(?m)^sine_amplitude = .*$', 'sine_amplitude = "0.4 mm"', text)
+    text, n = re.subn(r"(?m)^sine_amplitude = .*$", 'sine_amplitude = "0.4 mm"', text)
     assert n == 1
     study = tmp_path / "s.toml"
     study.write_text(text, encoding="utf-8")
@@ -125,15 +132,18 @@ def test_simulate_sine_takes_the_study_amplitude_unless_given(tmp_path, monkeypa
 
 # ---- item 5: a valid study with no feasible design ----------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def impossible(tmp_path_factory):
-    """The paper's study with A_r0 below the smallest that gives an operating point (MODEL.md: p_r
+    """The paper's study with A_r0 below the smallest that gives an operating point (docs/model.md: p_r
     reaches p_T near 0.063 mm²): valid, and no design is feasible."""
     d = tmp_path_factory.mktemp("impossible")
     text = (ROOT / "studies" / "paper.toml").read_text(encoding="utf-8")
     import re
 
-    text, n = re.subn(r'(?m)^A_r0 = \{[^}]*\}', 'A_r0 = { min = "0.02 mm^2", max = "0.06 mm^2", n = 21 }', text)
+    text, n = re.subn(
+        r"(?m)^A_r0 = \{[^}]*\}", 'A_r0 = { min = "0.02 mm^2", max = "0.06 mm^2", n = 21 }', text
+    )
     assert n == 1
     path = d / "impossible.toml"
     path.write_text(text, encoding="utf-8")
@@ -143,8 +153,13 @@ def impossible(tmp_path_factory):
 def test_no_feasible_design_has_its_own_exit_status_and_says_why(impossible, tmp_path, capsys):
     import re
 
-    from explorer.cli.main import main
-    from explorer.errors import EXIT_NO_FEASIBLE_DESIGN, EXIT_OK, EXIT_SIMULATIONS_FAILED, EXIT_USER_ERROR
+    from explorer.cli.commands import main
+    from explorer.core.errors import (
+        EXIT_NO_FEASIBLE_DESIGN,
+        EXIT_OK,
+        EXIT_SIMULATIONS_FAILED,
+        EXIT_USER_ERROR,
+    )
 
     assert EXIT_NO_FEASIBLE_DESIGN not in (EXIT_OK, EXIT_USER_ERROR, EXIT_SIMULATIONS_FAILED)
     assert main(["run", str(impossible), "--out", str(tmp_path / "run")]) == EXIT_NO_FEASIBLE_DESIGN
@@ -154,11 +169,12 @@ def test_no_feasible_design_has_its_own_exit_status_and_says_why(impossible, tmp
     assert "completed with 0 failures" not in out
     report = (tmp_path / "run" / "report.html").read_text(encoding="utf-8")
     assert "No feasible design" in report and "A_r0 must exceed" in report
-    assert "Ranked designs (top" not in report                     # no ranking claimed
+    assert "Ranked designs (top" not in report  # no ranking claimed
     assert main(["optimise", str(impossible), "--out", str(tmp_path / "opt")]) == EXIT_NO_FEASIBLE_DESIGN
 
 
 # ---- item 10: evaluate many designs, compare named ones -----------------------------------------
+
 
 def test_evaluate_takes_arrays_and_a_ranked_table_and_returns_a_dataframe():
     import pandas as pd
@@ -185,8 +201,11 @@ def test_compare_named_designs_side_by_side(capsys):
     import explorer
 
     study = explorer.load_study(ROOT / "studies" / "paper.toml")
-    table = explorer.compare(study, ["paper: A_r0=0.1 mm^2, d=1 mm, bender=CMBR08",
-                                     "mine: A_r0=0.0875, d=0.8, bender=CMBR08"], simulate=True)
+    table = explorer.compare(
+        study,
+        ["paper: A_r0=0.1 mm^2, d=1 mm, bender=CMBR08", "mine: A_r0=0.0875, d=0.8, bender=CMBR08"],
+        simulate=True,
+    )
     assert list(table["name"]) == ["paper", "mine"]
     assert table.loc[1, "A_r0_mm2"] == pytest.approx(0.0875) and table.loc[1, "d_mm"] == pytest.approx(0.8)
     assert table["success"].all()
@@ -199,11 +218,34 @@ def test_compare_named_designs_side_by_side(capsys):
 # ---- item 4: the API takes strings with units wherever it takes a quantity ----------------------
 
 #: public names of the package that take no quantity (classes of results and errors, loaders)
-NO_QUANTITY = {"StudyResult", "Catalog", "load_catalog", "CatalogError", "ExplorerError", "StudyError",
-               "UnitError", "OptimiseResult", "OptimiseSpec", "Study", "default_study", "load_study",
-               "study_schema", "run_study", "run_pipeline", "optimise", "load_calibration", "calibrate",
-               "Bender", "MainStage", "Oil", "OperatingPoint", "datasheet", "tune", "sensitivity",
-               "optimise_robust"}
+NO_QUANTITY = {
+    "StudyResult",
+    "Catalog",
+    "load_catalog",
+    "CatalogError",
+    "ExplorerError",
+    "StudyError",
+    "UnitError",
+    "OptimiseResult",
+    "OptimiseSpec",
+    "Study",
+    "default_study",
+    "load_study",
+    "study_schema",
+    "run_study",
+    "run_pipeline",
+    "optimise",
+    "load_calibration",
+    "calibrate",
+    "Bender",
+    "MainStage",
+    "Oil",
+    "OperatingPoint",
+    "datasheet",
+    "tune",
+    "sensitivity",
+    "optimise_robust",
+}
 
 
 def test_every_public_api_function_takes_unit_strings():
@@ -212,7 +254,7 @@ def test_every_public_api_function_takes_unit_strings():
     put in one of the two). datasheet, tune, sensitivity take a design like simulate (checked
     through simulate's design dict; they are minutes of simulation)."""
     import explorer
-    from explorer.params import Bender
+    from explorer.physics.params import Bender
 
     study = explorer.load_study(ROOT / "studies" / "paper.toml")
     des = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08", "x0": "58 um"}
@@ -221,8 +263,9 @@ def test_every_public_api_function_takes_unit_strings():
     called = set()
 
     assert explorer.evaluate(study, **des) == explorer.evaluate(study, **si)
-    assert explorer.evaluate(study, A_r0=["0.1 mm^2"], d="1 mm", bender="CMBR08").loc[0, "x_max_mm"] == \
-        pytest.approx(0.05406, abs=5e-6)                           # Table 3
+    assert explorer.evaluate(study, A_r0=["0.1 mm^2"], d="1 mm", bender="CMBR08").loc[
+        0, "x_max_mm"
+    ] == pytest.approx(0.05406, abs=5e-6)  # Table 3
     called.add("evaluate")
     assert explorer.make_design(study, **des) == explorer.make_design(study, **si)
     called.add("make_design")
@@ -234,21 +277,29 @@ def test_every_public_api_function_takes_unit_strings():
     assert sine.frequency == pytest.approx(50.0) and sine.amplitude == pytest.approx(0.5e-3)
     called |= {"StepTest", "SineTest"}
     with pytest.raises(explorer.StudyError, match="StepTest.step"):
-        explorer.StepTest(step="0.5 kg")                           # refused at construction
+        explorer.StepTest(step="0.5 kg")  # refused at construction
     res = explorer.simulate(study, des, step)
-    ref = explorer.simulate(study, si, explorer.StepTest(step=0.5e-3, hold_time=15e-3, zero_time=10e-3, repeats=1))
-    assert res.success and res.metrics["rise_time_ms"] == pytest.approx(ref.metrics["rise_time_ms"], rel=1e-12)
+    ref = explorer.simulate(
+        study, si, explorer.StepTest(step=0.5e-3, hold_time=15e-3, zero_time=10e-3, repeats=1)
+    )
+    assert res.success and res.metrics["rise_time_ms"] == pytest.approx(
+        ref.metrics["rise_time_ms"], rel=1e-12
+    )
     called.add("simulate")
-    s1 = explorer.system_from_study(study, A_r0="0.1 mm^2", d="1 mm", bender="CMBR08", x0="58 um", x_max="54 um")
+    s1 = explorer.system_from_study(
+        study, A_r0="0.1 mm^2", d="1 mm", bender="CMBR08", x0="58 um", x_max="54 um"
+    )
     s2 = explorer.system_from_study(study, A_r0=1e-7, d=1e-3, bender=b08, x0=58e-6, x_max=54e-6)
     assert s1 == s2
     called.add("system_from_study")
     table = explorer.compare(study, [{"name": "paper", **des}])
     assert table.loc[0, "x0_mm"] == pytest.approx(0.058)
     called.add("compare")
-    fr = explorer.frequency_response(study, des, amplitudes=["0.05 mm"], frequencies=["20 Hz", "0.05 kHz"], refine=0)
+    fr = explorer.frequency_response(
+        study, des, amplitudes=["0.05 mm"], frequencies=["20 Hz", "0.05 kHz"], refine=0
+    )
     fr_si = explorer.frequency_response(study, si, amplitudes=[5.0], frequencies=[20.0, 50.0], refine=0)
-    assert fr.attrs["amplitudes"]["amplitude_mm"].iloc[0] == pytest.approx(0.05, rel=1e-9)   # 5 % of 1 mm
+    assert fr.attrs["amplitudes"]["amplitude_mm"].iloc[0] == pytest.approx(0.05, rel=1e-9)  # 5 % of 1 mm
     assert fr.equals(fr_si)
     called.add("frequency_response")
     y = explorer.yield_(study, [des], samples=64)
@@ -257,7 +308,7 @@ def test_every_public_api_function_takes_unit_strings():
     # Study.replace: a section as a dict of the file's keys, quantities with units
     big = study.replace(main_stage={"spool_diameter": "9 mm"})
     assert big.main_stage.spool_diameter == pytest.approx(9e-3)
-    assert big.main_stage.slot_width == study.main_stage.slot_width          # the others are kept
+    assert big.main_stage.slot_width == study.main_stage.slot_width  # the others are kept
     with pytest.raises(explorer.StudyError, match="spool_diameter"):
         study.replace(main_stage={"spool_diameter": "9 kg"})
     with pytest.raises(explorer.StudyError, match="did you mean 'spool_diameter'"):
@@ -272,11 +323,16 @@ def test_every_public_api_function_takes_unit_strings():
 
 # ---- item 6: the optimiser's result and the report cached by content hash ------------------------
 
+
 def _small_paper(study):
     """The paper's study on a coarse grid and a short optimiser front (the same code paths, fast)."""
-    return study.replace(design_space={"A_r0": {"min": "0.05 mm^2", "max": "0.4 mm^2", "n": 15},
-                                       "d": {"min": "0.4 mm", "max": "1.6 mm", "n": 13}},
-                         optimise={"points": 12})
+    return study.replace(
+        design_space={
+            "A_r0": {"min": "0.05 mm^2", "max": "0.4 mm^2", "n": 15},
+            "d": {"min": "0.4 mm", "max": "1.6 mm", "n": 13},
+        },
+        optimise={"points": 12},
+    )
 
 
 def test_rerun_with_nothing_changed_reads_the_optimiser_and_the_report_back(tmp_path, monkeypatch):
@@ -284,8 +340,8 @@ def test_rerun_with_nothing_changed_reads_the_optimiser_and_the_report_back(tmp_
     kept, byte for byte); a changed study recomputes both. (The time a rerun takes is measured in
     benchmarks/bench_pipeline.py.)"""
     import explorer.pipeline.run as run_mod
+    from explorer.inputs.study import load_study
     from explorer.pipeline import run_pipeline
-    from explorer.study import load_study
 
     calls = {"optimise": 0, "report": 0}
     real_opt, real_rep = run_mod.optimise, run_mod.write_run_report
@@ -305,7 +361,7 @@ def test_rerun_with_nothing_changed_reads_the_optimiser_and_the_report_back(tmp_
     page = (tmp_path / "report.html").read_bytes()
     assert calls == {"optimise": 1, "report": 1}
     second = run_pipeline(study, tmp_path, confirm_top=0)
-    assert calls == {"optimise": 1, "report": 1}                 # nothing recomputed
+    assert calls == {"optimise": 1, "report": 1}  # nothing recomputed
     assert (tmp_path / "report.html").read_bytes() == page
     assert second.optimum.optimum == first.optimum.optimum
     assert second.optimum.pareto.equals(first.optimum.pareto)
@@ -324,8 +380,8 @@ def test_rerun_with_nothing_changed_reads_the_optimiser_and_the_report_back(tmp_
 def test_optimiser_memo_ignores_top_k(tmp_path, monkeypatch):
     """The optimiser does not read [ranking] top_k: a change of top_k alone reads its result back."""
     import explorer.pipeline.run as run_mod
+    from explorer.inputs.study import load_study
     from explorer.pipeline import run_pipeline
-    from explorer.study import load_study
 
     calls = {"optimise": 0}
     real_opt = run_mod.optimise
@@ -343,6 +399,7 @@ def test_optimiser_memo_ignores_top_k(tmp_path, monkeypatch):
 
 # ---- item 11: a console summary at most 120 characters wide --------------------------------------
 
+
 def test_console_table_fits_120_columns_with_long_failure_text():
     import io
 
@@ -350,47 +407,57 @@ def test_console_table_fits_120_columns_with_long_failure_text():
 
     from explorer.cli.common import CONFIRMED_COLUMNS, print_table
 
-    frame = pd.DataFrame({c: [1.23456789, 2.5] for c in CONFIRMED_COLUMNS if c not in ("bender", "source",
-                                                                                       "confirmed_status")})
+    frame = pd.DataFrame(
+        {c: [1.23456789, 2.5] for c in CONFIRMED_COLUMNS if c not in ("bender", "source", "confirmed_status")}
+    )
     frame["bender"], frame["source"], frame["confirmed_status"] = "CMBR08", "sweep", ["pass", "fail"]
-    frame["failed_requirements"] = ["", "; ".join(f"settling_time_ms_at_0.{i}mm: never settled" for i in range(9))]
+    frame["failed_requirements"] = [
+        "",
+        "; ".join(f"settling_time_ms_at_0.{i}mm: never settled" for i in range(9)),
+    ]
     buf = io.StringIO()
     print_table(frame, CONFIRMED_COLUMNS, file=buf)
     lines = buf.getvalue().splitlines()
     assert max(map(len, lines)) <= 120
     text = buf.getvalue()
-    assert all(c in text for c in CONFIRMED_COLUMNS)                       # nothing dropped
+    assert all(c in text for c in CONFIRMED_COLUMNS)  # nothing dropped
     assert "settling_time_ms_at_0.8mm: never settled" in text.replace("\n  ", " ")
 
 
 def test_run_summary_is_at_most_120_characters_wide(tmp_path, capsys):
     import re
 
-    from explorer.cli.main import main
+    from explorer.cli.commands import main
 
     text = (ROOT / "studies" / "paper.toml").read_text(encoding="utf-8")
-    text, n = re.subn(r'(?m)^A_r0 = \{[^}]*\}', 'A_r0 = { min = "0.05 mm^2", max = "0.4 mm^2", n = 15 }', text)
+    text, n = re.subn(
+        r"(?m)^A_r0 = \{[^}]*\}", 'A_r0 = { min = "0.05 mm^2", max = "0.4 mm^2", n = 15 }', text
+    )
     assert n == 1
     study = tmp_path / "small.toml"
     study.write_text(text, encoding="utf-8")
     assert main(["run", str(study), "--out", str(tmp_path / "r"), "--no-confirm"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    wide = [ln for ln in lines if len(ln) > 120 and not ln.split(":")[0] in ("ranked", "study", "report", "pareto",
-                                                                              "optimum")]
+    wide = [
+        ln
+        for ln in lines
+        if len(ln) > 120 and ln.split(":")[0] not in ("ranked", "study", "report", "pareto", "optimum")
+    ]
     assert not wide, wide
 
 
 # ---- item 9: explorer maps --png writes every figure, mode 0644 -----------------------------------
 
-@pytest.mark.slow   # kaleido starts Chromium and exports seven figures (~30 s)
+
+@pytest.mark.slow  # kaleido starts Chromium and exports seven figures (~30 s)
 def test_maps_png_writes_every_figure_of_the_report_mode_0644(tmp_path, capsys):
     pytest.importorskip("kaleido", reason="kaleido is optional: pip install kaleido")
     import os
     import stat
 
-    from explorer.cli.main import main
-    from explorer.plots.report import _slug, map_figures
-    from explorer.study import load_study
+    from explorer.cli.commands import main
+    from explorer.inputs.study import load_study
+    from explorer.plots.report_page import _slug, map_figures
 
     old = os.umask(0o022)
     try:
@@ -417,18 +484,29 @@ def explorer_result(study):
 
 # ---- item 10: explorer compare on the command line --------------------------------------------------
 
+
 def test_compare_command_side_by_side_and_reference_designs(tmp_path, capsys):
-    import json
 
-    from explorer.cli.main import main
+    from explorer.cli.commands import main
 
-    assert main(["compare", PAPER, "--design", "paper: A_r0=0.1 mm^2, d=1 mm, bender=CMBR08",
-                 "--design", "mine: A_r0=0.0875, d=0.8, bender=CMBR08"]) == 0
+    assert (
+        main(
+            [
+                "compare",
+                PAPER,
+                "--design",
+                "paper: A_r0=0.1 mm^2, d=1 mm, bender=CMBR08",
+                "--design",
+                "mine: A_r0=0.0875, d=0.8, bender=CMBR08",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out.splitlines()
     header = next(ln for ln in out if "paper" in ln and "mine" in ln)
     assert header.split() == ["paper", "mine"]
     x_max = next(ln for ln in out if ln.startswith("x_max_mm")).split()
-    assert float(x_max[1]) == pytest.approx(0.05406, abs=5e-5)          # Table 3
+    assert float(x_max[1]) == pytest.approx(0.05406, abs=5e-5)  # Table 3
     # the study's [[reference_designs]] when no --design is given
     text = (ROOT / "studies" / "paper.toml").read_text(encoding="utf-8")
     if "[[reference_designs]]" not in text:
@@ -447,12 +525,13 @@ def test_compare_command_side_by_side_and_reference_designs(tmp_path, capsys):
 
 # ---- item 8: time histories decimated for display, extremes kept ----------------------------------
 
+
 def test_time_history_decimation_keeps_every_extreme():
-    from explorer.plots.transient import decimate_minmax
+    from explorer.plots.time_histories import decimate_minmax
 
     t = np.linspace(0.0, 40.0, 4001)
     y = np.sin(2 * np.pi * t / 3.7) + 0.01 * np.cos(50 * t)
-    y[1234] = 5.0                                                     # a one-sample spike
+    y[1234] = 5.0  # a one-sample spike
     tx, ty = decimate_minmax(t, y, 1500)
     assert len(tx) <= 1500 and ty.dtype == np.float32
     assert ty.max() == pytest.approx(5.0) and ty.min() == pytest.approx(y.min(), rel=1e-6)
@@ -460,18 +539,23 @@ def test_time_history_decimation_keeps_every_extreme():
 
 
 def test_console_says_what_the_confirmed_designs_are():
-    """"confirmed the top 6 designs" when top_k was 5 and the 6th the study's reference design:
+    """ "confirmed the top 6 designs" when top_k was 5 and the 6th the study's reference design:
     the console names each kind."""
-    from explorer.cli.run import confirmed_what
+    from explorer.cli.cmd_run import confirmed_what
 
-    assert confirmed_what(["sweep"] * 5 + ["reference"]) == "the top 5 designs and 1 reference design of the study"
+    assert (
+        confirmed_what(["sweep"] * 5 + ["reference"])
+        == "the top 5 designs and 1 reference design of the study"
+    )
     assert confirmed_what(["sweep"] * 5 + ["optimiser", "reference", "reference"]) == (
-        "the top 5 designs, the optimiser's optimum and 2 reference designs of the study")
+        "the top 5 designs, the optimiser's optimum and 2 reference designs of the study"
+    )
     assert confirmed_what(["sweep"]) == "the top 1 design"
     assert confirmed_what(["sweep", "sweep", "optimiser"]) == "the top 2 designs and the optimiser's optimum"
 
 
 # ---- which controller simulate, compare --simulate and datasheet used --------------------------------
+
 
 def _auto_tuning_study(tmp_path, tuning: str = "") -> Path:
     """The paper's study with [tuning] mode = "auto" (the default of a study without [tuning]): explorer
@@ -489,7 +573,7 @@ def test_simulate_and_compare_say_which_gains_they_used(tmp_path, capsys):
     """With [tuning] mode = "auto" explorer run tunes each design, but simulate and compare
     --simulate ran the study's fixed [controller] gains without a word (a design "never reached"
     in simulate and passed in run). Now they print the gains and a note, also in --json."""
-    from explorer.cli.main import main
+    from explorer.cli.commands import main
 
     study = _auto_tuning_study(tmp_path)
     sim = ["simulate", str(study), "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08", "--step", "1"]
@@ -498,13 +582,25 @@ def test_simulate_and_compare_say_which_gains_they_used(tmp_path, capsys):
     assert "--tune" in out["controller_note"] and "[controller]" in out["controller_note"]
     assert main(sim) == 0
     text = capsys.readouterr().out
-    assert "controller (fixed: the study's [controller]): K_p 9 V/mm" in text and "note: [tuning] mode" in text
-    rows = _cli_json(capsys, ["compare", str(study), "--design", "p: A_r0=0.1 mm^2, d=1 mm, bender=CMBR08",
-                              "--simulate", "--json"])
+    assert (
+        "controller (fixed: the study's [controller]): K_p 9 V/mm" in text and "note: [tuning] mode" in text
+    )
+    rows = _cli_json(
+        capsys,
+        [
+            "compare",
+            str(study),
+            "--design",
+            "p: A_r0=0.1 mm^2, d=1 mm, bender=CMBR08",
+            "--simulate",
+            "--json",
+        ],
+    )
     assert rows[0]["controller"]["source"] == "fixed" and "explorer.tune" in rows[0]["controller_note"]
     # the paper's own study fixes its gains: no note
-    out = _cli_json(capsys, ["simulate", PAPER, "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08", "--step", "1",
-                             "--json"])
+    out = _cli_json(
+        capsys, ["simulate", PAPER, "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08", "--step", "1", "--json"]
+    )
     assert out["controller"]["source"] == "fixed" and out["controller_note"] is None
 
 
@@ -514,8 +610,23 @@ def test_simulate_tune_uses_the_gains_explorer_tune_finds(tmp_path, capsys):
     import explorer
 
     study = _auto_tuning_study(tmp_path, "max_simulations = 16\nscan = 4\n")
-    out = _cli_json(capsys, ["simulate", str(study), "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08",
-                             "--step", "1", "--tune", "--json"])
+    out = _cli_json(
+        capsys,
+        [
+            "simulate",
+            str(study),
+            "--Ar0",
+            "0.1",
+            "--d",
+            "1",
+            "--bender",
+            "CMBR08",
+            "--step",
+            "1",
+            "--tune",
+            "--json",
+        ],
+    )
     assert out["controller"]["source"] == "tuned" and out["controller_note"] is None
     tuned = explorer.tune(explorer.load_study(study), {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"})
     auto = tuned[tuned["controller"] == "auto"].iloc[0]

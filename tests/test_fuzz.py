@@ -10,14 +10,19 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
+from _fuzz import PAPER, check_cli, check_load, cli_args, mutated_study
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import explorer
-from _fuzz import PAPER, check_cli, check_load, cli_args, mutated_study
 
-CI = settings(max_examples=150, deadline=None, derandomize=True, database=None,
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+CI = settings(
+    max_examples=150,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 
 @CI
@@ -29,12 +34,29 @@ def test_mutated_study_files_load_or_give_one_line(text):
         p.write_text(text, encoding="utf-8", errors="surrogatepass")
         got = check_load(p)
         if isinstance(got, explorer.Study):
-            check_cli(["evaluate", str(p), "--Ar0", "0.1", "--d", "1.0", "--bender",
-                       got.benders.names[0], "--json"], seconds=30)
+            check_cli(
+                [
+                    "evaluate",
+                    str(p),
+                    "--Ar0",
+                    "0.1",
+                    "--d",
+                    "1.0",
+                    "--bender",
+                    got.benders.names[0],
+                    "--json",
+                ],
+                seconds=30,
+            )
 
 
-@settings(max_examples=40, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(data=st.data())
 def test_command_lines_give_a_documented_status(data):
     """Generated command lines of evaluate/simulate/catalog/optimise: a documented exit status,

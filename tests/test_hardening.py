@@ -21,9 +21,9 @@ from pathlib import Path
 import pytest
 
 import explorer
-from explorer.errors import CatalogError, StudyError, UnitError
+from explorer.core.errors import CatalogError, StudyError, UnitError
+from explorer.core.units import parse_quantity
 from explorer.pipeline import memo
-from explorer.units import parse_quantity
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "studies" / "paper.toml"
@@ -32,24 +32,28 @@ CATALOG_HEADER = "model,L_max_um,F_b_max_N,k_rb_N_per_um\n"
 
 # --- defect 1: unit expressions -------------------------------------------------------------
 
-@pytest.mark.parametrize("text, si, fragment", [
-    ("7 mm / 0", "m", "'0' where a unit name was expected"),        # was ZeroDivisionError
-    ("(7 mm", "m", "expected a number and a unit"),                  # was tokenize.TokenError
-    ("7 (mm", "m", "without its ')'"),
-    ("10**400 mm", "m", "where a unit name was expected"),           # was OverflowError
-    ("9**9**9 g", "kg", "where a unit name was expected"),           # hung past 60 s
-    ("7 mm^2^3", "m^6", "a power of a power"),
-    ("7 mm^99", "m", "power 99 (at most 9)"),
-    ("7 ((((mm))))", "m", "nested parentheses"),
-    ("1e400 mm", "m", "must be finite"),
-    ("nan mm", "m", "must be finite"),
-    ("-inf bar", "Pa", "must be finite"),
-    ("1e300 km^3", "m^3", "must be finite"),                         # finite number, infinite SI value
-    ("7 furlongs_of_x", "m", "unknown unit"),
-    ("7 mm.real", "m", "'.' in the unit"),
-    ("7 __import__('os')", "m", "where a unit name was expected"),
-    ("x" * 500, "m", "at most 100 characters"),
-])
+
+@pytest.mark.parametrize(
+    "text, si, fragment",
+    [
+        ("7 mm / 0", "m", "'0' where a unit name was expected"),  # was ZeroDivisionError
+        ("(7 mm", "m", "expected a number and a unit"),  # was tokenize.TokenError
+        ("7 (mm", "m", "without its ')'"),
+        ("10**400 mm", "m", "where a unit name was expected"),  # was OverflowError
+        ("9**9**9 g", "kg", "where a unit name was expected"),  # hung past 60 s
+        ("7 mm^2^3", "m^6", "a power of a power"),
+        ("7 mm^99", "m", "power 99 (at most 9)"),
+        ("7 ((((mm))))", "m", "nested parentheses"),
+        ("1e400 mm", "m", "must be finite"),
+        ("nan mm", "m", "must be finite"),
+        ("-inf bar", "Pa", "must be finite"),
+        ("1e300 km^3", "m^3", "must be finite"),  # finite number, infinite SI value
+        ("7 furlongs_of_x", "m", "unknown unit"),
+        ("7 mm.real", "m", "'.' in the unit"),
+        ("7 __import__('os')", "m", "where a unit name was expected"),
+        ("x" * 500, "m", "at most 100 characters"),
+    ],
+)
 def test_unit_strings_outside_the_grammar_are_unit_errors(text, si, fragment):
     """Defect 1: pint's own exceptions (ZeroDivisionError, TokenError, OverflowError) and the
     exponent tower that hung become one UnitError naming the field, the value and the grammar."""
@@ -67,13 +71,27 @@ def test_non_finite_numbers_must_be_finite(value):
         parse_quantity(value, "", "[oil].air_fraction")
 
 
-@pytest.mark.parametrize("text, si, expected", [
-    ("7 mm", "m", 7e-3), ("7mm", "m", 7e-3), ("0.34 N/um", "N/m", 0.34e6),
-    ("450 V/(mm*s)", "V/(m*s)", 450e3), ("7500 1/s", "1/s", 7500.0), ("10 N s/m", "N*s/m", 10.0),
-    ("1.2 L/min", "m^3/s", 1.2e-3 / 60), ("3 µm", "m", 3e-6), ("3 μm", "m", 3e-6),
-    ("0.1 mm**2", "m^2", 1e-7), ("1e-06 m^2", "m^2", 1e-6), ("851 kg/m^3", "kg/m^3", 851.0),
-    ("50 %", "", 0.5), ("0.7", "", 0.7), ("2 m^-1", "1/m", 2.0), ("-1 um", "m", -1e-6),
-])
+@pytest.mark.parametrize(
+    "text, si, expected",
+    [
+        ("7 mm", "m", 7e-3),
+        ("7mm", "m", 7e-3),
+        ("0.34 N/um", "N/m", 0.34e6),
+        ("450 V/(mm*s)", "V/(m*s)", 450e3),
+        ("7500 1/s", "1/s", 7500.0),
+        ("10 N s/m", "N*s/m", 10.0),
+        ("1.2 L/min", "m^3/s", 1.2e-3 / 60),
+        ("3 µm", "m", 3e-6),
+        ("3 μm", "m", 3e-6),
+        ("0.1 mm**2", "m^2", 1e-7),
+        ("1e-06 m^2", "m^2", 1e-6),
+        ("851 kg/m^3", "kg/m^3", 851.0),
+        ("50 %", "", 0.5),
+        ("0.7", "", 0.7),
+        ("2 m^-1", "1/m", 2.0),
+        ("-1 um", "m", -1e-6),
+    ],
+)
 def test_the_grammar_reads_every_unit_the_tool_uses(text, si, expected):
     """The bounded grammar still reads the units of the studies, the README and the resolved
     study.json (independent values: SI by hand)."""
@@ -94,15 +112,17 @@ def test_exponent_tower_does_not_hang(tmp_path):
     with a hard time limit so a regression cannot hang the suite."""
     p = tmp_path / "s.toml"
     p.write_text('[main_stage]\nmass = "9**9**9 g"\n')
-    code = ("import sys, explorer\n"
-            "try:\n    explorer.load_study(sys.argv[1])\n"
-            "except explorer.UnitError as e:\n    print(e)\n")
-    out = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True,
-                         timeout=60)
+    code = (
+        "import sys, explorer\n"
+        "try:\n    explorer.load_study(sys.argv[1])\n"
+        "except explorer.UnitError as e:\n    print(e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True, timeout=60)
     assert "[main_stage].mass" in out.stdout and out.returncode == 0, out.stderr
 
 
 # --- defects 12, 15: catalogs ---------------------------------------------------------------
+
 
 def _catalog_error(path) -> str:
     with pytest.raises(CatalogError) as exc:
@@ -112,11 +132,14 @@ def _catalog_error(path) -> str:
     return msg
 
 
-@pytest.mark.parametrize("path, fragment", [
-    ("/proc/self/environ", "under /proc"),
-    ("/dev/zero", "under /dev"),
-    ("/proc/self/status", "under /proc"),
-])
+@pytest.mark.parametrize(
+    "path, fragment",
+    [
+        ("/proc/self/environ", "under /proc"),
+        ("/dev/zero", "under /dev"),
+        ("/proc/self/status", "under /proc"),
+    ],
+)
 def test_catalog_refuses_pseudo_files(path, fragment):
     """Defect 12: /proc/self/environ printed the whole environment, /dev/zero read until memory
     ran out; both are refused before any byte is read."""
@@ -145,11 +168,12 @@ def test_catalog_refuses_a_fifo(tmp_path):
     """Defect 12: a FIFO hung the loader; it is refused without blocking (subprocess, time limit)."""
     fifo = tmp_path / "benders.csv"
     os.mkfifo(fifo)
-    code = ("import sys, explorer\n"
-            "try:\n    explorer.load_catalog(sys.argv[1])\n"
-            "except explorer.CatalogError as e:\n    print(e)\n")
-    out = subprocess.run([sys.executable, "-c", code, str(fifo)], capture_output=True, text=True,
-                         timeout=60)
+    code = (
+        "import sys, explorer\n"
+        "try:\n    explorer.load_catalog(sys.argv[1])\n"
+        "except explorer.CatalogError as e:\n    print(e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code, str(fifo)], capture_output=True, text=True, timeout=60)
     assert "is a FIFO" in out.stdout, out.stderr
 
 
@@ -185,17 +209,26 @@ def test_catalog_with_a_bom(tmp_path):
     assert cat.names == ["MINE"] and cat["MINE"].k_rb == pytest.approx(0.30e6)
 
 
-@pytest.mark.parametrize("body, fragments", [
-    ("model,L_max_um,F_b_max_N,k_rb_N_per_um,V_max_v\nA,10,10,0.3,100\n",
-     ["row 1", "unknown column 'V_max_v'", "did you mean 'V_max_V'"]),
-    ("model,L_max_um,F_b_max_N,k_rb_N_per_um,heigth_mm\nA,10,10,0.3,1\n",
-     ["unknown column 'heigth_mm'", "'height_mm'"]),
-    ("model,L_max_um,F_b_max_N,k_rb_N_per_um,L_max_um\nA,10,10,0.3,20\n",
-     ["row 1", "column 'L_max_um' appears twice"]),
-    (CATALOG_HEADER + "A,1e400,10,0.3\n", ["row 2", "'L_max_um'", "'1e400'", "must be finite"]),
-    (CATALOG_HEADER + "A,10,nan,0.3\n", ["row 2", "'F_b_max_N'", "'nan'", "must be finite"]),
-    (CATALOG_HEADER + "A,10,10,inf\n", ["row 2", "'k_rb_N_per_um'", "must be finite"]),
-])
+@pytest.mark.parametrize(
+    "body, fragments",
+    [
+        (
+            "model,L_max_um,F_b_max_N,k_rb_N_per_um,V_max_v\nA,10,10,0.3,100\n",
+            ["row 1", "unknown column 'V_max_v'", "did you mean 'V_max_V'"],
+        ),
+        (
+            "model,L_max_um,F_b_max_N,k_rb_N_per_um,heigth_mm\nA,10,10,0.3,1\n",
+            ["unknown column 'heigth_mm'", "'height_mm'"],
+        ),
+        (
+            "model,L_max_um,F_b_max_N,k_rb_N_per_um,L_max_um\nA,10,10,0.3,20\n",
+            ["row 1", "column 'L_max_um' appears twice"],
+        ),
+        (CATALOG_HEADER + "A,1e400,10,0.3\n", ["row 2", "'L_max_um'", "'1e400'", "must be finite"]),
+        (CATALOG_HEADER + "A,10,nan,0.3\n", ["row 2", "'F_b_max_N'", "'nan'", "must be finite"]),
+        (CATALOG_HEADER + "A,10,10,inf\n", ["row 2", "'k_rb_N_per_um'", "must be finite"]),
+    ],
+)
 def test_catalog_columns_and_cells(tmp_path, body, fragments):
     """Defect 15: an optional column's typo was ignored, a duplicated column took the last
     value, 1e400 and nan got "must be > 0"."""
@@ -210,11 +243,12 @@ def test_catalog_columns_and_cells(tmp_path, body, fragments):
 def test_source_column_is_known(tmp_path):
     """The documented text column ``source`` (catalog/README.md) is not an unknown column."""
     p = tmp_path / "benders.csv"
-    p.write_text("model,L_max_um,F_b_max_N,k_rb_N_per_um,source\nA,10,10,0.3,\"a, datasheet\"\n")
+    p.write_text('model,L_max_um,F_b_max_N,k_rb_N_per_um,source\nA,10,10,0.3,"a, datasheet"\n')
     assert explorer.load_catalog(p).names == ["A"]
 
 
 # --- defect 16: numba's cache with an unwritable HOME and package directory ----------------
+
 
 def _read_only_runner(base: Path) -> list[str]:
     """A command prefix under which ``base`` is not writable. Permission bits do not bind root,
@@ -226,8 +260,12 @@ def _read_only_runner(base: Path) -> list[str]:
     script = 'mount --bind "$0" "$0" && mount -o remount,bind,ro "$0" "$0" && exec "$@"'
     probe = None
     if shutil.which("unshare"):
-        probe = subprocess.run(["unshare", "-m", "sh", "-c", script, str(base), "touch", str(base / "x")],
-                               capture_output=True, text=True, timeout=30)
+        probe = subprocess.run(
+            ["unshare", "-m", "sh", "-c", script, str(base), "touch", str(base / "x")],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
     if probe is None or "Read-only file system" not in probe.stderr:
         pytest.skip("running as root without a way to make a directory read-only (unshare -m)")
     return ["unshare", "-m", "sh", "-c", script, str(base)]
@@ -241,8 +279,9 @@ def test_cli_runs_with_unwritable_home_and_package(tmp_path):
     directory."""
     base = tmp_path / "ro"
     site, home = base / "site", base / "home"
-    shutil.copytree(ROOT / "explorer", site / "explorer",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+    shutil.copytree(
+        ROOT / "explorer", site / "explorer", ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc")
+    )
     shutil.copytree(ROOT / "catalog", site / "catalog")
     shutil.copy(PAPER, base / "paper.toml")
     home.mkdir()
@@ -250,14 +289,30 @@ def test_cli_runs_with_unwritable_home_and_package(tmp_path):
         prefix = _read_only_runner(base)
         env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "XDG_", "PYTHON"))}
         env.update(HOME=str(home), PYTHONPATH=str(site), PYTHONDONTWRITEBYTECODE="1")
-        code = ("import os, sys, explorer\n"
-                "from explorer.cli import main\n"
-                "print('cache', os.environ.get('NUMBA_CACHE_DIR'))\n"
-                "assert explorer.__file__.startswith(sys.argv[1]), explorer.__file__\n"
-                "assert not os.access(os.path.dirname(explorer.__file__), os.W_OK) or os.geteuid() == 0\n"
-                "sys.exit(main(sys.argv[2:]))\n")
-        cmd = [*prefix, sys.executable, "-c", code, str(site), "evaluate", str(base / "paper.toml"),
-               "--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR08", "--json"]
+        code = (
+            "import os, sys, explorer\n"
+            "from explorer.cli import main\n"
+            "print('cache', os.environ.get('NUMBA_CACHE_DIR'))\n"
+            "assert explorer.__file__.startswith(sys.argv[1]), explorer.__file__\n"
+            "assert not os.access(os.path.dirname(explorer.__file__), os.W_OK) or os.geteuid() == 0\n"
+            "sys.exit(main(sys.argv[2:]))\n"
+        )
+        cmd = [
+            *prefix,
+            sys.executable,
+            "-c",
+            code,
+            str(site),
+            "evaluate",
+            str(base / "paper.toml"),
+            "--Ar0",
+            "0.1",
+            "--d",
+            "1.0",
+            "--bender",
+            "CMBR08",
+            "--json",
+        ]
         res = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
         assert res.returncode == 0, res.stderr[-2000:]
         assert "no locator" not in res.stderr and '"x_max_mm"' in res.stdout
@@ -273,11 +328,10 @@ def test_cli_runs_with_unwritable_home_and_package(tmp_path):
 def test_numba_cache_fallback_is_private(tmp_path, monkeypatch):
     """Defect 16: the fallback directory is used only if it is this user's, not a symlink and
     writable by no one else (numba's cache files are pickles)."""
-    from explorer import _numba_env
+    from explorer.core import numba_env as _numba_env
 
     pkg = tmp_path / "pkg"
-    pkg.mkdir()
-    (pkg / "m.py").write_text("")
+    shutil.copytree(ROOT / "explorer", pkg, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
     (pkg / "__pycache__").mkdir()
     monkeypatch.setattr(_numba_env, "_writable_dir", lambda p: str(p).startswith(str(tmp_path / "tmp")))
     monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
@@ -300,6 +354,7 @@ def test_numba_cache_fallback_is_private(tmp_path, monkeypatch):
 
 
 # --- defects 3, 7, 15: the study file itself ------------------------------------------------
+
 
 @pytest.mark.parametrize("depth", [100, 2000, 100000])
 def test_deeply_nested_toml_is_one_line(tmp_path, depth):
@@ -329,20 +384,25 @@ def test_study_path_to_a_pseudo_file(path):
 def test_study_path_to_a_fifo(tmp_path):
     fifo = tmp_path / "s.toml"
     os.mkfifo(fifo)
-    code = ("import sys, explorer\n"
-            "try:\n    explorer.load_study(sys.argv[1])\n"
-            "except explorer.StudyError as e:\n    print(e)\n")
+    code = (
+        "import sys, explorer\n"
+        "try:\n    explorer.load_study(sys.argv[1])\n"
+        "except explorer.StudyError as e:\n    print(e)\n"
+    )
     out = subprocess.run([sys.executable, "-c", code, str(fifo)], capture_output=True, text=True, timeout=60)
     assert "is a FIFO" in out.stdout, out.stderr
 
 
-@pytest.mark.parametrize("name, fragment", [
-    ("paper\n", "'paper\\n'"),                 # was accepted: results/paper⏎
-    ("x" * 300, "300 characters"),             # was an OSError traceback
-    ("../up", "directory name"),
-    (".hidden", "directory name"),
-    ("a/b", "directory name"),
-])
+@pytest.mark.parametrize(
+    "name, fragment",
+    [
+        ("paper\n", "'paper\\n'"),  # was accepted: results/paper⏎
+        ("x" * 300, "300 characters"),  # was an OSError traceback
+        ("../up", "directory name"),
+        (".hidden", "directory name"),
+        ("a/b", "directory name"),
+    ],
+)
 def test_study_names(tmp_path, name, fragment):
     """Defect 7: a study name is a short directory name; a trailing newline is not one."""
     p = tmp_path / "s.toml"
@@ -382,8 +442,13 @@ def _cli(*args, cwd=None, timeout=300, subprocess_=False):
     """``explorer ARGS`` in this process (fast: no imports), or in a subprocess; a
     CompletedProcess-like result (returncode, stdout, stderr)."""
     if subprocess_:
-        return subprocess.run([sys.executable, "-m", "explorer.cli", *map(str, args)], capture_output=True,
-                              text=True, cwd=cwd, timeout=timeout)
+        return subprocess.run(
+            [sys.executable, "-m", "explorer.cli", *map(str, args)],
+            capture_output=True,
+            text=True,
+            cwd=cwd,
+            timeout=timeout,
+        )
     import contextlib
     import io
     import types
@@ -415,11 +480,17 @@ def _one_line_user_error(res, *fragments):
     return lines[0]
 
 
-@pytest.mark.parametrize("extra, fragments", [
-    ('[execution]\nscheduler = "not a url"\n', ["[execution].scheduler", "'not a url'", "tcp://"]),
-    ('[execution]\nscheduler = "tcp://10.0.0.5:99999"\n', ["port 1-65535"]),
-    ('[execution]\nbackend = "loky"\nscheduler = "tcp://10.0.0.5:8786"\n', ["only with backend = 'dask'"]),
-])
+@pytest.mark.parametrize(
+    "extra, fragments",
+    [
+        ('[execution]\nscheduler = "not a url"\n', ["[execution].scheduler", "'not a url'", "tcp://"]),
+        ('[execution]\nscheduler = "tcp://10.0.0.5:99999"\n', ["port 1-65535"]),
+        (
+            '[execution]\nbackend = "loky"\nscheduler = "tcp://10.0.0.5:8786"\n',
+            ["only with backend = 'dask'"],
+        ),
+    ],
+)
 def test_bad_schedulers_in_a_study(tmp_path, extra, fragments):
     """Defect 6: a malformed address was a ValueError traceback; with backend = "loky" a
     scheduler was silently ignored."""
@@ -437,19 +508,24 @@ def test_study_scheduler_needs_confirmation(tmp_path):
     res = _cli("run", p, "--out", tmp_path / "o1", "--no-confirm")
     _one_line_user_error(res, "--scheduler from-study", "pickled")
     from explorer.pipeline import run_pipeline
+
     with pytest.raises(explorer.ExplorerError, match="from-study"):
         run_pipeline(explorer.load_study(p), tmp_path / "o2")
     # --backend loky on the command line: the study's scheduler is not used, no confirmation needed
     res = _cli("run", p, "--out", tmp_path / "o3", "--no-confirm", "--backend", "loky")
     assert res.returncode == 0, res.stderr[-2000:]
-    from explorer.study.execution import resolve_scheduler
+    from explorer.inputs.study.execution import resolve_scheduler
+
     assert resolve_scheduler("from-study", explorer.load_study(p).execution, str(p)) == "tcp://127.0.0.1:9"
 
 
-@pytest.mark.parametrize("make, fragment", [
-    (lambda d: (d / "file").write_text("x") and d / "file", "is a file, not a directory"),
-    (lambda d: (d / "file").write_text("x") and d / "file" / "sub", "a parent is a file"),
-])
+@pytest.mark.parametrize(
+    "make, fragment",
+    [
+        (lambda d: (d / "file").write_text("x") and d / "file", "is a file, not a directory"),
+        (lambda d: (d / "file").write_text("x") and d / "file" / "sub", "a parent is a file"),
+    ],
+)
 def test_run_out_paths(tmp_path, make, fragment):
     """Defect 8: ``run --out FILE`` was a NotADirectoryError traceback."""
     out = make(tmp_path)
@@ -457,10 +533,13 @@ def test_run_out_paths(tmp_path, make, fragment):
     _one_line_user_error(res, "--out", fragment)
 
 
-@pytest.mark.parametrize("make, fragment", [
-    (lambda d: (d / "file").write_text("x") and d / "file", "is a file, not a directory"),
-    (lambda d: (d / "file").write_text("x") and d / "file" / "sub", "a parent is a file"),
-])
+@pytest.mark.parametrize(
+    "make, fragment",
+    [
+        (lambda d: (d / "file").write_text("x") and d / "file", "is a file, not a directory"),
+        (lambda d: (d / "file").write_text("x") and d / "file" / "sub", "a parent is a file"),
+    ],
+)
 def test_maps_out_paths(tmp_path, make, fragment):
     """``maps --out FILE`` (or a path under a file) was a FileExistsError / NotADirectoryError
     traceback with exit 1; now the one-line user error of run/optimise/datasheet, exit 2,
@@ -479,8 +558,22 @@ def test_run_out_read_only(tmp_path):
     if os.geteuid() != 0:
         os.chmod(ro, 0o555)
     try:
-        res = subprocess.run([*prefix, sys.executable, "-m", "explorer.cli", "run", str(_small(tmp_path)),
-                              "--out", str(ro), "--no-confirm"], capture_output=True, text=True, timeout=300)
+        res = subprocess.run(
+            [
+                *prefix,
+                sys.executable,
+                "-m",
+                "explorer.cli",
+                "run",
+                str(_small(tmp_path)),
+                "--out",
+                str(ro),
+                "--no-confirm",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         _one_line_user_error(res, "--out", str(ro))
     finally:
         os.chmod(ro, 0o755)
@@ -489,11 +582,11 @@ def test_run_out_read_only(tmp_path):
 def test_second_run_into_a_locked_directory(tmp_path):
     """Defect 10: a second run into a directory another run holds stops at once with one line
     naming the holder (user-error status), and deletes none of its files."""
-    from explorer.outdir import OutputLock
+    from explorer.core.outdir import OutputLock
 
     out = tmp_path / "out"
     (out / "cache").mkdir(parents=True)
-    half = out / "cache" / ".abc.json.x1.tmp"       # the holder's half-written file
+    half = out / "cache" / ".abc.json.x1.tmp"  # the holder's half-written file
     half.write_text("{")
     with OutputLock(out, command="explorer run other.toml"):
         res = _cli("run", _small(tmp_path), "--out", out, "--no-confirm", subprocess_=True)
@@ -506,7 +599,7 @@ def test_stale_temps_removed_only_under_the_lock_and_never_through_a_symlink(tmp
     """Defect 10: a starting run deleted every ``.*.tmp`` of ``cache/`` and ``histories/``,
     also in whatever directory ``cache/`` was a symlink to. Now: under the lock, in the run's
     own directories only."""
-    from explorer.outdir import OutputLock
+    from explorer.core.outdir import OutputLock
 
     out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
     (out / "histories").mkdir(parents=True)
@@ -522,9 +615,9 @@ def test_stale_temps_removed_only_under_the_lock_and_never_through_a_symlink(tmp
     linked.symlink_to(target)
     lock = OutputLock(out)
     with pytest.raises(RuntimeError):
-        lock.remove_stale_temps()                   # not without the lock
+        lock.remove_stale_temps()  # not without the lock
     with lock:
-        assert lock.remove_stale_temps() == 2       # the stale file and the symlink itself
+        assert lock.remove_stale_temps() == 2  # the stale file and the symlink itself
     assert theirs.exists() and not stale.exists() and not linked.is_symlink() and target.read_text() == "keep"
     # a whole run into that directory keeps the foreign file too
     res = _cli("run", _small(tmp_path), "--out", out, "--no-confirm")
@@ -556,7 +649,7 @@ def _alive(pid: int) -> bool:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except OSError:
         return False
-    return state not in ("Z", "X")                  # a zombie has exited (its reaper may be slow)
+    return state not in ("Z", "X")  # a zombie has exited (its reaper may be slow)
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
@@ -567,12 +660,17 @@ def test_workers_die_with_a_killed_run(tmp_path):
     import time
 
     p = _small(tmp_path, '[execution]\nbackend = "loky"\njobs = 2\nmin_parallel = 0\n')
-    text = p.read_text().replace("top_k = 1", "top_k = 40").replace('sines = []', 'sines = ["5 Hz"]')
-    text = text.replace('A_r0 = { min = "0.08 mm^2", max = "0.2 mm^2", n = 13 }',
-                        'A_r0 = { min = "0.08 mm^2", max = "0.3 mm^2", n = 60 }')
+    text = p.read_text().replace("top_k = 1", "top_k = 40").replace("sines = []", 'sines = ["5 Hz"]')
+    text = text.replace(
+        'A_r0 = { min = "0.08 mm^2", max = "0.2 mm^2", n = 13 }',
+        'A_r0 = { min = "0.08 mm^2", max = "0.3 mm^2", n = 60 }',
+    )
     p.write_text(text)
-    run = subprocess.Popen([sys.executable, "-m", "explorer.cli", "run", str(p), "--out", str(tmp_path / "o")],
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    run = subprocess.Popen(
+        [sys.executable, "-m", "explorer.cli", "run", str(p), "--out", str(tmp_path / "o")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
     kids: list[int] = []
     try:
         deadline = time.monotonic() + 120
@@ -594,6 +692,7 @@ def test_workers_die_with_a_killed_run(tmp_path):
         # nobody holds the dead run's stdout any more: reading it reaches end-of-file (a stray
         # worker holding the pipe would block the read: read in a thread, with a deadline)
         import threading
+
         got: list[bytes] = []
         reader = threading.Thread(target=lambda: got.append(run.stdout.read()), daemon=True)
         reader.start()
@@ -603,7 +702,7 @@ def test_workers_die_with_a_killed_run(tmp_path):
     finally:
         if run.poll() is None:
             run.kill()
-        for k in set(kids) | set(_children(run.pid)):   # orphans too, should the test fail
+        for k in set(kids) | set(_children(run.pid)):  # orphans too, should the test fail
             try:
                 os.kill(k, signal.SIGKILL)
             except ProcessLookupError:
@@ -613,9 +712,15 @@ def test_workers_die_with_a_killed_run(tmp_path):
 
 # --- defects 4, 5: the optimiser's searches and its study keys -------------------------------
 
-@pytest.mark.parametrize("key, value", [
-    ("damping", "10000 N*s/m"), ("max_velocity", "1e300 m/s"), ("spool_end_area", "1e-9 mm^2"),
-])
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("damping", "10000 N*s/m"),
+        ("max_velocity", "1e300 m/s"),
+        ("spool_end_area", "1e-9 mm^2"),
+    ],
+)
 def test_optimiser_answers_when_no_A_r0_operates(tmp_path, key, value):
     """Defect 4: with no operating point for any A_r0 the optimiser stepped A_lo ulp by ulp for
     ever (``explorer run`` hung the same way). Now a bounded search and a one-line diagnosis:
@@ -633,7 +738,7 @@ def test_optimiser_answers_when_no_A_r0_operates(tmp_path, key, value):
 def test_first_operating_is_bounded():
     """Defect 4, the search itself: an operating flag that is never true gives +inf after a
     bounded number of evaluations; one that turns true inside the range gives its edge."""
-    from explorer.optimise.context import MAX_BISECT, MAX_ULP_STEPS, first_operating
+    from explorer.analysis.optimise.context import MAX_BISECT, MAX_ULP_STEPS, first_operating
 
     class Stage:
         def __init__(self, edge):
@@ -651,8 +756,10 @@ def test_first_operating_is_bounded():
     assert 3e-7 < got <= 3e-7 * (1 + 1e-12) and edge.calls <= MAX_ULP_STEPS + MAX_BISECT + 2
 
 
-@pytest.mark.parametrize("points, ok", [(9223372036854775807, False), (10000000, False), (2001, False),
-                                         (2000, True), (2, True), (1, False)])
+@pytest.mark.parametrize(
+    "points, ok",
+    [(9223372036854775807, False), (10000000, False), (2001, False), (2000, True), (2, True), (1, False)],
+)
 def test_optimise_points_bounded(tmp_path, points, ok):
     """Defect 4: ``[optimise] points = 9223372036854775807`` was an IndexError, 10000000 hung."""
     p = tmp_path / "s.toml"
@@ -672,7 +779,9 @@ def test_optimise_benders_checked_at_load(tmp_path):
     with pytest.raises(CatalogError) as exc:
         explorer.load_study(p)
     msg = str(exc.value)
-    assert str(p) in msg and "[optimise.requirements].benders" in msg and "'CMBR99'" in msg and "CMBR08" in msg
+    assert (
+        str(p) in msg and "[optimise.requirements].benders" in msg and "'CMBR99'" in msg and "CMBR08" in msg
+    )
 
 
 def test_optimise_out_file(tmp_path):
@@ -689,20 +798,23 @@ def test_optimise_out_file(tmp_path):
 SIM = ["simulate", PAPER, "--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR08"]
 
 
-@pytest.mark.parametrize("args, fragment", [
-    (["--sine", "nan"], "must be finite"),                        # was ValueError
-    (["--sine", "inf"], "must be finite"),                        # was ZeroDivisionError
-    (["--sine", "1e-6 Hz"], "plausible"),                         # tried to allocate 3.6 TiB
-    (["--sine", "0.01"], "GiB"),                                  # 7.5 GiB
-    (["--sine", "0.01 Hz"], "set the study's [solver] output_step between"),   # no option of the command
-    (["--sine", "0.05"], "the command line has no option for it), or give a higher --sine"),
-    (["--sine", "1e9 Hz"], "plausible"),                          # "succeeded" with +10.9 dB
-    (["--step", "1", "--Ar0", "1e300 mm^2"], "plausible"),        # was ZeroDivisionError
-    (["--sine", "50", "--amplitude", "1e-300 mm"], "plausible"),  # reported 5644 dB
-    (["--step", "0.5", "--d", "1e-300 mm"], "plausible"),         # an opening of 3e293 mm
-    (["--step", "0.5", "--plot", "."], "is a directory"),         # was IsADirectoryError
-    (["--step", "0.5", "--plot", "/proc/x.html"], "--plot"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["--sine", "nan"], "must be finite"),  # was ValueError
+        (["--sine", "inf"], "must be finite"),  # was ZeroDivisionError
+        (["--sine", "1e-6 Hz"], "plausible"),  # tried to allocate 3.6 TiB
+        (["--sine", "0.01"], "GiB"),  # 7.5 GiB
+        (["--sine", "0.01 Hz"], "set the study's [solver] output_step between"),  # no option of the command
+        (["--sine", "0.05"], "the command line has no option for it), or give a higher --sine"),
+        (["--sine", "1e9 Hz"], "plausible"),  # "succeeded" with +10.9 dB
+        (["--step", "1", "--Ar0", "1e300 mm^2"], "plausible"),  # was ZeroDivisionError
+        (["--sine", "50", "--amplitude", "1e-300 mm"], "plausible"),  # reported 5644 dB
+        (["--step", "0.5", "--d", "1e-300 mm"], "plausible"),  # an opening of 3e293 mm
+        (["--step", "0.5", "--plot", "."], "is a directory"),  # was IsADirectoryError
+        (["--step", "0.5", "--plot", "/proc/x.html"], "--plot"),
+    ],
+)
 def test_simulate_arguments(tmp_path, args, fragment):
     """Defects 8 and 9: each bad simulate argument is one line and exit status 2."""
     res = _cli(*SIM, *args, cwd=tmp_path, timeout=120)
@@ -714,30 +826,33 @@ def test_coarse_output_grid_is_refused(tmp_path):
     """Defect 14: ``[solver] output_step = "1 s"`` reported success, with a 50 Hz phase lag of
     3e-13 deg and 0 % overshoot. The run and simulate refuse it with the value that works
     (independent numbers: 1/(50 x 50 Hz) = 0.4 ms; 0.8 x 0.3 mm / (1.1 x 0.25 m/s) / 20 = 43.6 µs)."""
-    from explorer.transient import SineTest, StepTest
-    from explorer.transient.grid import check_output_grid
+    from explorer.physics.transient import SineTest, StepTest
+    from explorer.physics.transient.grid import check_output_grid
 
     with pytest.raises(StudyError, match=r"output_step <= 0\.4 ms"):
         check_output_grid(SineTest(frequency=50.0, amplitude=1e-3), 1.0, 0.25)
     with pytest.raises(StudyError, match="output_step <= 43.6 µs"):
         check_output_grid(StepTest(step=0.3e-3), 1e-3, 0.25)
-    check_output_grid(SineTest(frequency=50.0, amplitude=1e-3), 0.4e-3, 0.25)      # the bound itself works
-    check_output_grid(StepTest(step=0.3e-3), 1e-5, 0.25)                            # the default grid works
+    check_output_grid(SineTest(frequency=50.0, amplitude=1e-3), 0.4e-3, 0.25)  # the bound itself works
+    check_output_grid(StepTest(step=0.3e-3), 1e-5, 0.25)  # the default grid works
     p = tmp_path / "s.toml"
     p.write_text(PAPER.read_text().replace("[ranking]", '[solver]\noutput_step = "1 s"\n\n[ranking]'))
     _one_line_user_error(_cli("run", p, "--out", tmp_path / "o"), "output_step", "µs")
-    _one_line_user_error(_cli("simulate", p, "--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR08",
-                              "--sine", "50"), "output_step <= 0.4 ms")
+    _one_line_user_error(
+        _cli("simulate", p, "--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR08", "--sine", "50"),
+        "output_step <= 0.4 ms",
+    )
 
 
 # --- defect 13: memory of the sweep -----------------------------------------------------------
+
 
 def test_sweep_refuses_a_grid_beyond_memory_up_front(tmp_path, monkeypatch):
     """Defect 13: the grid-size limit counted points, not memory (A_r0 n = 999000, d n = 333,
     6 benders passed, then failed after 21 s allocating 5.3 GiB). With a budget of 20 MB the
     same rule refuses a 3.6e6-point grid before sweeping it, naming the memory it would need."""
-    import explorer.sweep as sw
-    from explorer.survey import run_study
+    import explorer.analysis.survey.grid_sweep as sw
+    from explorer.analysis.survey.study_survey import run_study
 
     p = tmp_path / "s.toml"
     p.write_text('[design_space]\nA_r0 = { min = "0.05 mm^2", max = "0.4 mm^2", n = 5000 }\n')
@@ -750,19 +865,22 @@ def test_sweep_refuses_a_grid_beyond_memory_up_front(tmp_path, monkeypatch):
         run_study(study)
     msg = str(exc.value)
     assert "[design_space]" in msg and "GiB" in msg and "feasible" in msg and str(p) in msg
-    assert len(calls) == 1 and calls[0] < 5000           # only the sample was swept
+    assert len(calls) == 1 and calls[0] < 5000  # only the sample was swept
     monkeypatch.setattr(sw, "memory_budget", lambda: 8 << 30)
-    assert run_study(study).summary()["feasible"] > 0     # the same grid runs with the memory
+    assert run_study(study).summary()["feasible"] > 0  # the same grid runs with the memory
 
 
 def test_api_simulate_refuses_a_test_too_long_for_memory():
     """Defect 9 through the API: ``explorer.simulate`` with a 0.01 Hz sine (500 s of 10 µs
     samples, about 7.5 GiB) is refused before any allocation, naming the output_step that works."""
-    from explorer.transient import SineTest
+    from explorer.physics.transient import SineTest
 
     with pytest.raises(StudyError, match="set output_step between"):
-        explorer.simulate(explorer.load_study(PAPER), {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"},
-                          SineTest(frequency=0.01, amplitude=1e-3))
+        explorer.simulate(
+            explorer.load_study(PAPER),
+            {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"},
+            SineTest(frequency=0.01, amplitude=1e-3),
+        )
 
 
 def test_run_answers_when_no_A_r0_operates(tmp_path):
@@ -792,7 +910,7 @@ def test_a_planted_optimiser_pickle_is_not_loaded(tmp_path, monkeypatch):
 
     cache = tmp_path / "out" / "cache"
     assert memo.cached_optimise(study, cache, fake_optimise) == {"answer": 1}
-    assert memo.cached_optimise(study, cache, fake_optimise) == {"answer": 1}   # signed: read back
+    assert memo.cached_optimise(study, cache, fake_optimise) == {"answer": 1}  # signed: read back
     assert len(calls) == 1
     (path,) = (cache / memo.MEMO_DIR).glob("optimise-*.pkl")
 
@@ -800,7 +918,7 @@ def test_a_planted_optimiser_pickle_is_not_loaded(tmp_path, monkeypatch):
         def __reduce__(self):
             return (pytest.fail, ("a planted pickle was loaded",))
 
-    path.write_bytes(b"x" * 32 + pickle.dumps(Boom()))                        # a forged signature
+    path.write_bytes(b"x" * 32 + pickle.dumps(Boom()))  # a forged signature
     assert memo.cached_optimise(study, cache, fake_optimise) == {"answer": 2}  # recomputed instead
     memo._signing_key.cache_clear()
 
@@ -809,7 +927,7 @@ def test_numba_cache_is_keyed_on_the_compiled_sources(tmp_path, monkeypatch):
     """numba keys a cached kernel on its own file only: the integrator (solver.py) would keep a
     stale compiled right-hand side after model.py changed. The cache directory is named after a
     hash of every compiled source, so an edit to any of them gives a fresh cache."""
-    from explorer import _numba_env
+    from explorer.core import numba_env as _numba_env
 
     pkg = tmp_path / "pkg"
     shutil.copytree(ROOT / "explorer", pkg, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
@@ -817,7 +935,7 @@ def test_numba_cache_is_keyed_on_the_compiled_sources(tmp_path, monkeypatch):
     env: dict[str, str] = {}
     first = _numba_env.configure_numba_cache(str(pkg), env)
     assert first.startswith(str(tmp_path / "xdg")) and first.endswith(_numba_env.sources_hash(str(pkg)))
-    with open(pkg / "transient" / "model.py", "a") as fh:      # a change to the callee's file only
+    with open(pkg / "physics" / "transient" / "model.py", "a") as fh:  # a change to the callee's file only
         fh.write("\n# edited\n")
     env = {}
     second = _numba_env.configure_numba_cache(str(pkg), env)
@@ -828,26 +946,41 @@ def test_numba_cache_is_keyed_on_the_compiled_sources(tmp_path, monkeypatch):
 def test_ctrl_c_during_simulations_stops_the_run(tmp_path, backend):
     """Ctrl-C while simulations run stops ``explorer run`` within seconds, exit status 130 and one
     line, no traceback. A SIGINT landing in a compiled simulation was lost in numba's boxing of
-    its result and the run carried on to the end (explorer._interrupt); under loky the pool's
+    its result and the run carried on to the end (explorer.core.interrupt); under loky the pool's
     background batch is cancelled too."""
     import signal
     import time
 
-    p = _small(tmp_path, f'[execution]\nbackend = "{backend}"\njobs = 2\nmin_parallel = 0\n'
-                         '[unknowns]\nsamples = 64\n[tuning]\nmode = "fixed"\n')
+    p = _small(
+        tmp_path,
+        f'[execution]\nbackend = "{backend}"\njobs = 2\nmin_parallel = 0\n'
+        '[unknowns]\nsamples = 64\n[tuning]\nmode = "fixed"\n',
+    )
     # 3 designs x 2 tests x 65 band points: several seconds of simulations after the first band run
-    p.write_text(p.read_text().replace("top_k = 1", "top_k = 3").replace('steps = ["50 %"]', 'steps = ["50 %", "100 %"]')
-                 .replace("step_repeats = 1", "step_repeats = 3"))
+    p.write_text(
+        p.read_text()
+        .replace("top_k = 1", "top_k = 3")
+        .replace('steps = ["50 %"]', 'steps = ["50 %", "100 %"]')
+        .replace("step_repeats = 1", "step_repeats = 3")
+    )
     out = tmp_path / "o"
-    run = subprocess.Popen([sys.executable, "-m", "explorer.cli", "run", str(p), "--out", str(out)],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                           preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    run = subprocess.Popen(
+        [sys.executable, "-m", "explorer.cli", "run", str(p), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and run.poll() is None and not any((out / "cache" / "bands").glob("*.json")):
+        while (
+            time.monotonic() < deadline
+            and run.poll() is None
+            and not any((out / "cache" / "bands").glob("*.json"))
+        ):
             time.sleep(0.02)
         assert run.poll() is None, "the run ended before its first band run was stored: make it longer"
-        time.sleep(0.3)                      # inside the bands' simulations now
+        time.sleep(0.3)  # inside the bands' simulations now
         t = time.monotonic()
         run.send_signal(signal.SIGINT)
         stdout, stderr = run.communicate(timeout=30)
@@ -858,31 +991,31 @@ def test_ctrl_c_during_simulations_stops_the_run(tmp_path, backend):
     assert run.returncode == 130, (run.returncode, stderr[-2000:])
     assert took < 10, took
     assert "interrupted" in stderr and "Traceback" not in stderr, stderr[-2000:]
-    assert not (out / "ranked.csv").exists()                        # it stopped: no outputs written
+    assert not (out / "ranked.csv").exists()  # it stopped: no outputs written
 
 
 def test_a_handled_ctrl_c_is_forgotten(capsys):
-    """The recorded SIGINT (explorer._interrupt) makes every later simulation raise until it is
+    """The recorded SIGINT (explorer.core.interrupt) makes every later simulation raise until it is
     handled; the command line forgets it once it has reported the interrupt, so that a later
     call in the same process (these tests, a notebook) runs normally."""
     import signal
 
-    from explorer import _interrupt
-    from explorer.cli.main import main
+    from explorer.cli.commands import main
+    from explorer.core import interrupt as _interrupt
 
     previous = signal.getsignal(signal.SIGINT)
     try:
         _interrupt.install()
         with pytest.raises(KeyboardInterrupt):
             os.kill(os.getpid(), signal.SIGINT)
-            for _ in range(1000):   # the handler runs at the next bytecode
+            for _ in range(1000):  # the handler runs at the next bytecode
                 pass
         assert _interrupt.pending()
         with pytest.raises(KeyboardInterrupt):
             _interrupt.check()
-        assert main(["catalog"]) == 0   # a new command forgets what was recorded before it
+        assert main(["catalog"]) == 0  # a new command forgets what was recorded before it
         assert not _interrupt.pending()
-        _interrupt.check()               # no longer raises
+        _interrupt.check()  # no longer raises
     finally:
         signal.signal(signal.SIGINT, previous)
         _interrupt.forget()

@@ -14,21 +14,31 @@ import grimp
 import pytest
 
 import explorer
-from explorer.study import study_schema
+from explorer.inputs.study import study_schema
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "studies" / "paper.toml"
-SHIPPED_SCHEMA = ROOT / "explorer" / "study" / "study.schema.json"
+SHIPPED_SCHEMA = ROOT / "explorer" / "inputs" / "study" / "study.schema.json"
 
 
 # ---- layers and cycles ------------------------------------------------------------------------
 
+
 def test_import_linter_contracts_hold():
     """pyproject.toml [tool.importlinter]: the layers, physics without pandas/plotly/joblib/dask,
     plots without the solver and the pipeline."""
-    r = subprocess.run([sys.executable, "-c", "import sys; from importlinter.cli import lint_imports; "
-                        "sys.exit(lint_imports(no_logo=True, no_cache=True))"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys; from importlinter.cli import lint_imports; "
+            "sys.exit(lint_imports(no_logo=True, no_cache=True))",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
 
 
@@ -121,27 +131,37 @@ def test_every_module_is_in_a_layer_and_no_layer_names_a_missing_one():
 HEAVY = ("numba", "cvxpy", "plotly", "dask")
 
 
-@pytest.mark.parametrize("argv", [
-    ["--help"],
-    ["catalog"],
-    ["evaluate", str(PAPER), "--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR08", "--json"],
-], ids=["help", "catalog", "evaluate"])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--help"],
+        ["catalog"],
+        ["evaluate", str(PAPER), "--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR08", "--json"],
+    ],
+    ids=["help", "catalog", "evaluate"],
+)
 def test_fast_commands_import_no_heavy_packages(argv):
     """explorer --help, catalog and evaluate load neither numba, cvxpy, plotly nor dask."""
-    code = ("import json, sys\nfrom explorer.cli import main\n"
-            "try:\n    rc = main(sys.argv[1:])\nexcept SystemExit as e:\n    rc = e.code\n"
-            f"heavy = sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r}))\n"
-            "print('HEAVY=' + json.dumps(heavy), file=sys.stderr)\nsys.exit(rc)")
-    r = subprocess.run([sys.executable, "-c", code, *argv], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    code = (
+        "import json, sys\nfrom explorer.cli import main\n"
+        "try:\n    rc = main(sys.argv[1:])\nexcept SystemExit as e:\n    rc = e.code\n"
+        f"heavy = sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r}))\n"
+        "print('HEAVY=' + json.dumps(heavy), file=sys.stderr)\nsys.exit(rc)"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code, *argv], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     line = [x for x in r.stderr.splitlines() if x.startswith("HEAVY=")][-1]
-    assert json.loads(line[len("HEAVY="):]) == []
+    assert json.loads(line[len("HEAVY=") :]) == []
 
 
 def test_import_explorer_is_lazy_and_names_resolve():
-    code = ("import sys, explorer\nbefore = {m.split('.')[0] for m in sys.modules}\n"
-            "f = explorer.load_study, explorer.evaluate, explorer.Study, explorer.__version__\n"
-            f"print(sorted(before & set({HEAVY!r})))")
+    code = (
+        "import sys, explorer\nbefore = {m.split('.')[0] for m in sys.modules}\n"
+        "f = explorer.load_study, explorer.evaluate, explorer.Study, explorer.__version__\n"
+        f"print(sorted(before & set({HEAVY!r})))"
+    )
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads(r.stdout.replace("'", '"')) == []
@@ -161,8 +181,13 @@ def validator():
 
 
 def test_explorer_schema_prints_the_schema():
-    r = subprocess.run([sys.executable, "-m", "explorer.cli", "schema"], cwd=ROOT, capture_output=True,
-                       text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "explorer.cli", "schema"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout) == study_schema()
 
@@ -174,13 +199,16 @@ def test_schema_validates_the_paper_study_and_its_resolved_form(validator):
     assert [e.message for e in validator.iter_errors(resolved)] == []
 
 
-@pytest.mark.parametrize("extra, where", [
-    ("[main_stage]\nspool_diametre = \"7 mm\"\n", "main_stage"),       # unknown key of a section
-    ("[desing_space]\nbenders = \"all\"\n", None),                     # unknown section
-    ("[optimise]\nobjektive = \"min_d\"\n", "optimise"),
-    ("[tests]\nstep = [\"1 mm\"]\n", "tests"),
-    ("[requirements]\nrise_time_s = \"<= 7\"\n", "requirements"),      # not a metric name
-])
+@pytest.mark.parametrize(
+    "extra, where",
+    [
+        ('[main_stage]\nspool_diametre = "7 mm"\n', "main_stage"),  # unknown key of a section
+        ('[desing_space]\nbenders = "all"\n', None),  # unknown section
+        ('[optimise]\nobjektive = "min_d"\n', "optimise"),
+        ('[tests]\nstep = ["1 mm"]\n', "tests"),
+        ('[requirements]\nrise_time_s = "<= 7"\n', "requirements"),  # not a metric name
+    ],
+)
 def test_schema_rejects_unknown_keys(validator, extra, where):
     text = PAPER.read_text(encoding="utf-8")
     data = tomllib.loads(text)
@@ -191,18 +219,19 @@ def test_schema_rejects_unknown_keys(validator, extra, where):
     assert errors, "the schema accepted an unknown key"
     # and the parser refuses the same study, naming the key
     with pytest.raises(explorer.StudyError):
-        from explorer.study import study_from_dict
+        from explorer.inputs.study import study_from_dict
+
         study_from_dict(data, "bad.toml", PAPER.parent)
 
 
 def test_every_section_of_the_parser_is_in_the_schema():
-    from explorer.study import study_sections
+    from explorer.inputs.study import study_sections
 
     assert set(study_schema()["properties"]) == {spec.name for _, spec in study_sections()}
 
 
 def test_shipped_schema_is_the_generated_one():
-    """explorer/study/study.schema.json (in the wheel, for editors) is what `explorer schema`
+    """explorer/inputs/study/study.schema.json (in the wheel, for editors) is what `explorer schema`
     prints; after adding a section or key regenerate it:
-    ``explorer schema > explorer/study/study.schema.json``."""
+    ``explorer schema > explorer/inputs/study/study.schema.json``."""
     assert json.loads(SHIPPED_SCHEMA.read_text(encoding="utf-8")) == study_schema()

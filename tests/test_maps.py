@@ -1,4 +1,4 @@
-"""The maps carry the model's numbers and the paper's published trends (MODEL.md, "Published trends
+"""The maps carry the model's numbers and the paper's published trends (docs/model.md, "Published trends
 of the maps (Figures 4–8)"); the feasibility map's hover says which constraint fails and by how
 much; the report is one self-contained page; plotting stays out of the model modules.
 """
@@ -17,9 +17,10 @@ import pytest
 pytest.importorskip("plotly")
 
 from explorer.api import run_study  # noqa: E402
-from explorer.design import evaluate_arrays  # noqa: E402
-from explorer.plots import maps, pareto, report  # noqa: E402
-from explorer.study import load_study  # noqa: E402
+from explorer.inputs.study import load_study  # noqa: E402
+from explorer.physics.constraints import evaluate_arrays  # noqa: E402
+from explorer.plots import maps, pareto  # noqa: E402
+from explorer.plots import report_page as report
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,6 +48,7 @@ def _trace(fig, name_start):
 
 # ---- the paper maps: published values and trends ---------------------------------------------
 
+
 def test_x_max_minimum_is_flat_near_0175_and_scales_as_one_over_d(study):
     fig = maps.x_max_map(study, d=[0.5e-3, 1e-3, 1.5e-3])
     curves = [t for t in fig.data if t.name.startswith("d = ")]
@@ -54,7 +56,7 @@ def test_x_max_minimum_is_flat_near_0175_and_scales_as_one_over_d(study):
     for t in curves:
         x, y = np.asarray(t.x), np.asarray(t.y, dtype=float)
         a_min = x[np.nanargmin(y)]
-        # MODEL.md: the equations put the minimum near 0.175 mm² (the paper says 0.15); 400-point
+        # docs/model.md: the equations put the minimum near 0.175 mm² (the paper says 0.15); 400-point
         # grid over 0.05-0.4 mm² -> spacing 0.0009 mm²
         assert 0.165 <= a_min <= 0.185
         # flat: within 1 % of the minimum from 0.147 to 0.212 mm² (printed to 3 digits)
@@ -62,7 +64,7 @@ def test_x_max_minimum_is_flat_near_0175_and_scales_as_one_over_d(study):
         assert np.nanmax(y[band]) <= 1.01 * np.nanmin(y)
     y05, y10 = (np.asarray(curves[i].y, dtype=float) for i in (0, 1))
     ok = np.isfinite(y05)
-    np.testing.assert_allclose(y05[ok], 2.0 * y10[ok], rtol=1e-12)   # x_max ∝ 1/d exactly
+    np.testing.assert_allclose(y05[ok], 2.0 * y10[ok], rtol=1e-12)  # x_max ∝ 1/d exactly
 
 
 def test_x_max_map_reproduces_table3_and_draws_each_benders_L_max_minus_x0(study):
@@ -80,7 +82,7 @@ def test_x_max_map_reproduces_table3_and_draws_each_benders_L_max_minus_x0(study
     for d_mm in (0.5, 1.0):
         x0_mm = 1.2 * np.pi / 4 * (d_mm * 1e-3) ** 2 * (210e5 - 1e5) / 0.34e6 * 1e3
         assert lim[d_mm] == pytest.approx(0.115 - x0_mm, rel=1e-9)
-    assert lim[1.0] == pytest.approx(0.115 - 0.058, abs=5e-4)    # the paper's x0 = 0.058 mm at 1 mm
+    assert lim[1.0] == pytest.approx(0.115 - 0.058, abs=5e-4)  # the paper's x0 = 0.058 mm at 1 mm
     assert fig.layout.xaxis.title.text.endswith("[mm²]") and fig.layout.yaxis.title.text.endswith("[mm]")
     assert "mm²" in t.hovertemplate and "x_max" in t.hovertemplate
 
@@ -91,12 +93,14 @@ def test_pressures_reach_tank_near_0063_and_match_table3(study):
     x = np.asarray(pr.x)
     y = np.asarray(pr.y, dtype=float)
     first = np.flatnonzero(np.isfinite(y))[0]
-    # MODEL.md: p_l and p_r reach zero near 0.062-0.064 mm²
+    # docs/model.md: p_l and p_r reach zero near 0.062-0.064 mm²
     assert 0.062 <= x[first] <= 0.064
-    assert y[first] == pytest.approx(1.0, abs=0.01)      # p_r = p_T = 1 bar there
+    assert y[first] == pytest.approx(1.0, abs=0.01)  # p_r = p_T = 1 bar there
+
     # steep below 0.15 mm²: p_r rises more from 0.07 to 0.10 than from 0.15 to 0.40 mm²
     def at(a):
         return np.interp(a, x[first:], y[first:])
+
     assert at(0.10) - at(0.07) > at(0.40) - at(0.15)
     fig3 = maps.pressure_map(study, A_r0=[0.1e-6])
     # Table 3: p_l = 129.6 bar, p_r = 119.4 bar (printed to 4 digits)
@@ -118,7 +122,7 @@ def test_flow_force_exceeds_every_blocking_force_above_154_mm(study):
     f = fig.data[0]
     fb = max(b.F_b_max for b in study.benders)
     d_cross = np.interp(fb, np.asarray(f.y), np.asarray(f.x))
-    # MODEL.md: above about 1.54 mm (the paper says 1.5)
+    # docs/model.md: above about 1.54 mm (the paper says 1.5)
     assert d_cross == pytest.approx(1.54, abs=0.005)
     # Table 3: 16.4 N at d = 1 mm
     np.testing.assert_allclose(maps.flow_force_map(study, d=[1e-3]).data[0].y[0], 16.4, atol=0.05)
@@ -127,24 +131,29 @@ def test_flow_force_exceeds_every_blocking_force_above_154_mm(study):
 
 def test_meter_ratio_at_half_mm_is_about_115(study):
     fig = maps.meter_ratio_map(study, A_r0=[0.1e-6], d=[0.5e-3])
-    # MODEL.md: at d = 0.5 mm the ratio is about 1.15 (A_r0 = 0.1 mm²), near the limit 1 of (33)
+    # docs/model.md: at d = 0.5 mm the ratio is about 1.15 (A_r0 = 0.1 mm²), near the limit 1 of (33)
     assert fig.data[0].y[0] == pytest.approx(1.15, abs=0.01)
     assert _trace(fig, "limit of eq (33)").y == (1.0, 1.0)
 
 
 def test_paper_maps_for_any_study(study):
-    other = study.replace(design_space=study.design_space.__class__(
-        A_r0=study.design_space.A_r0.__class__(0.08e-6, 0.3e-6, 12),
-        d=study.design_space.d.__class__(0.6e-3, 1.2e-3, 7), benders=("CMBR05", "CMBR08")))
+    other = study.replace(
+        design_space=study.design_space.__class__(
+            A_r0=study.design_space.A_r0.__class__(0.08e-6, 0.3e-6, 12),
+            d=study.design_space.d.__class__(0.6e-3, 1.2e-3, 7),
+            benders=("CMBR05", "CMBR08"),
+        )
+    )
     figs = maps.paper_maps(other)
     assert list(figs) == ["x_max", "meter_ratio", "flow_force", "qvr_max", "pressures"]
     lims = [t.meta["bender"] for t in figs["x_max"].data if (t.meta or {}).get("role") == "limit"]
-    assert lims == ["CMBR05"] * 5 + ["CMBR08"] * 5              # one line per bender and curve d
+    assert lims == ["CMBR05"] * 5 + ["CMBR08"] * 5  # one line per bender and curve d
     d_curves = [t.name for t in figs["x_max"].data if t.name.startswith("d = ")]
     assert d_curves[0] == "d = 0.6 mm" and d_curves[-1] == "d = 1.2 mm"
 
 
 # ---- feasibility map ---------------------------------------------------------------------------
+
 
 def _views(fig):
     return fig.layout.updatemenus[0].buttons
@@ -153,8 +162,9 @@ def _views(fig):
 def test_feasibility_map_has_a_view_per_bender_and_rule(study, feas):
     views = _views(feas)
     names = list(study.benders.names)
-    assert [b.label for b in views] == [f"{n} · {r}" for r in ("fail-safe x0, eq (34)", "minimum x0, eq (32)")
-                                        for n in names]
+    assert [b.label for b in views] == [
+        f"{n} · {r}" for r in ("fail-safe x0, eq (34)", "minimum x0, eq (32)") for n in names
+    ]
     for b in views:
         vis = b.args[0]["visible"]
         shown = [t for t, v in zip(feas.data, vis) if v]
@@ -171,11 +181,12 @@ def test_feasibility_values_are_those_of_evaluate_arrays(study, feas):
     view = next(v for v in _views(feas) if v.label.startswith("CMBR08 · fail-safe"))
     shown = [t for t, on in zip(feas.data, view.args[0]["visible"]) if on and t.type == "heatmap"]
     bad, ok = shown
-    A = np.asarray(ok.x) / 1e6          # display mm² -> m² for the check
+    A = np.asarray(ok.x) / 1e6  # display mm² -> m² for the check
     D = np.asarray(ok.y) / 1e3
     x0 = stage.x0_failsafe(D, b.k_rb)
-    o = evaluate_arrays(stage, A[None, :], D[:, None], b.L_max, b.F_b_max, b.k_rb, x0[:, None],
-                        fail_safe=True)
+    o = evaluate_arrays(
+        stage, A[None, :], D[:, None], b.L_max, b.F_b_max, b.k_rb, x0[:, None], fail_safe=True
+    )
     z = np.asarray(ok.z, dtype=float)
     np.testing.assert_array_equal(np.isfinite(z), o["feasible"])
     # drawn as float32 (the page stays light): 7 significant digits
@@ -196,14 +207,17 @@ def test_feasibility_values_are_those_of_evaluate_arrays(study, feas):
     jf, i_f = np.argwhere(o["feasible"])[0]
     f_fields = list(ok.meta["fields"])
     assert np.asarray(ok.customdata, dtype=float)[jf, i_f][f_fields.index("qvr_max_lpm")] == pytest.approx(
-        o["qvr_max"][jf, i_f] * 6e4, rel=1e-6)
+        o["qvr_max"][jf, i_f] * 6e4, rel=1e-6
+    )
     # no operating point at the smallest A_r0 (0.05 mm² < 0.0636 mm²): coloured as such, no g shown
-    assert o["violated_bits"][0, 0] & 1 and not np.isfinite(np.asarray(bad.customdata, dtype=float)[0, 0]).any()
+    assert (
+        o["violated_bits"][0, 0] & 1 and not np.isfinite(np.asarray(bad.customdata, dtype=float)[0, 0]).any()
+    )
     assert "no operating point" in bad.hovertemplate
 
 
 def test_cmbr03_has_too_little_stroke_everywhere(study, feas):
-    """MODEL.md: CMBR03 has too little stroke for every d and A_r0 (both x0 rules)."""
+    """docs/model.md: CMBR03 has too little stroke for every d and A_r0 (both x0 rules)."""
     for v in _views(feas):
         if not v.label.startswith("CMBR03"):
             continue
@@ -211,7 +225,7 @@ def test_cmbr03_has_too_little_stroke_everywhere(study, feas):
         assert not np.isfinite(np.asarray(ok.z, dtype=float)).any()
         bad = [t for t, on in zip(feas.data, v.args[0]["visible"]) if on and t.name == "infeasible"][0]
         g_stroke = np.asarray(bad.customdata, dtype=float)[..., list(bad.meta["fields"]).index("g_stroke")]
-        operating = np.isfinite(g_stroke)          # cells with an operating point carry their g
+        operating = np.isfinite(g_stroke)  # cells with an operating point carry their g
         assert operating.any() and (g_stroke[operating] > 0).all()
 
 
@@ -221,8 +235,9 @@ def test_top_k_marked_and_chosen_design_highlighted(study, result, feas):
     assert sum(len(t.x) for t in marks) == len(top)
     star = [t for t in feas.data if t.name == "chosen design"]
     best = result.ranked.iloc[0]
-    assert star and all(t.x[0] == pytest.approx(best.A_r0_mm2) and t.y[0] == pytest.approx(best.d_mm)
-                        for t in star)
+    assert star and all(
+        t.x[0] == pytest.approx(best.A_r0_mm2) and t.y[0] == pytest.approx(best.d_mm) for t in star
+    )
     # the initial view is the chosen design's bender under the study's x0 rule, star visible
     active = feas.layout.updatemenus[0].active
     assert _views(feas)[active].label == f"{best.bender} · fail-safe x0, eq (34)"
@@ -242,11 +257,11 @@ def test_colour_buttons_switch_between_stroke_margin_and_qvr(study, result, feas
     idx = qvr_btn.args[1]
     assert len(idx) == len(_views(feas))
     assert all(feas.data[i].name == "feasible" for i in idx)
-    z_q, z_s = (_typed(b.args[0]["z"][0]) for b in (qvr_btn, stroke_btn))   # float32 typed arrays
+    z_q, z_s = (_typed(b.args[0]["z"][0]) for b in (qvr_btn, stroke_btn))  # float32 typed arrays
     assert z_s.shape == np.asarray(feas.data[idx[0]].z).shape
     np.testing.assert_array_equal(np.isfinite(z_q), np.isfinite(z_s))
     if np.isfinite(z_q).any():
-        assert np.nanmin(z_q) > 0.5 and np.nanmax(z_q) < 5    # L/min
+        assert np.nanmin(z_q) > 0.5 and np.nanmax(z_q) < 5  # L/min
     fig_q = maps.feasibility_map(study, result, color="qvr_max")
     assert fig_q.layout.updatemenus[1].active == 1
     with pytest.raises(ValueError, match="stroke_margin"):
@@ -266,6 +281,7 @@ def test_feasibility_map_without_result_and_with_a_design(study):
 
 # ---- Pareto plot -------------------------------------------------------------------------------
 
+
 def test_pareto_from_result_one_trace_per_bender(result):
     fig = pareto.pareto_figure(result)
     front = result.ranked[result.ranked["pareto_rank"] == 1]
@@ -279,16 +295,27 @@ def test_pareto_from_result_one_trace_per_bender(result):
 def test_pareto_from_an_optimiser_table():
     import pandas as pd
 
-    df = pd.DataFrame({"bender": ["CMBR08", "CMBR08", "CMBR05"], "qvr_max_lpm": [1.18, 1.2, 1.19],
-                       "stroke_margin_um": [2.0, 14.0, 5.0], "d_mm": [0.8, 0.76, 0.7],
-                       "A_r0_mm2": [0.0875, 0.11, 0.1], "x0_mm": [0.037, 0.033, 0.05]})
+    df = pd.DataFrame(
+        {
+            "bender": ["CMBR08", "CMBR08", "CMBR05"],
+            "qvr_max_lpm": [1.18, 1.2, 1.19],
+            "stroke_margin_um": [2.0, 14.0, 5.0],
+            "d_mm": [0.8, 0.76, 0.7],
+            "A_r0_mm2": [0.0875, 0.11, 0.1],
+            "x0_mm": [0.037, 0.033, 0.05],
+        }
+    )
     fig = pareto.pareto_figure(pareto=df)
     assert [t.name for t in fig.data] == ["CMBR05", "CMBR08"]
     assert list(fig.data[1].x) == [2.0, 14.0]
     assert "x0 = " in fig.data[0].hovertemplate
     # an optimiser's grid: infeasible rows left out, rows off the front drawn smaller
-    grid = pd.concat([df.assign(feasible=True, on_front=[True, False, True]),
-                      df.head(1).assign(feasible=False, on_front=False, stroke_margin_um=float("nan"))])
+    grid = pd.concat(
+        [
+            df.assign(feasible=True, on_front=[True, False, True]),
+            df.head(1).assign(feasible=False, on_front=False, stroke_margin_um=float("nan")),
+        ]
+    )
     fig2 = pareto.pareto_figure(pareto=grid)
     assert [len(t.x) for t in fig2.data] == [1, 2]
     assert list(fig2.data[1].marker.size) == [10, 5]
@@ -300,6 +327,7 @@ def test_pareto_from_an_optimiser_table():
 
 # ---- the report ---------------------------------------------------------------------------------
 
+
 def test_report_is_one_self_contained_page(tmp_path, result):
     import pandas as pd
     import plotly.graph_objects as go
@@ -307,8 +335,13 @@ def test_report_is_one_self_contained_page(tmp_path, result):
     fig = go.Figure(go.Scatter(x=[0, 1], y=[0, 1]))
     fig.update_layout(title_text="step 1 mm")
     confirmed = result.top.head(2).assign(success=True, rise_time_ms=[4.1, 4.3])
-    path = report.write_report(tmp_path, result, confirmed=confirmed, transient_figures=[fig],
-                               extra_tables={"Leakage check": pd.DataFrame({"a": [1.5]})})
+    path = report.write_report(
+        tmp_path,
+        result,
+        confirmed=confirmed,
+        transient_figures=[fig],
+        extra_tables={"Leakage check": pd.DataFrame({"a": [1.5]})},
+    )
     assert path == tmp_path / "report.html"
     text = path.read_text(encoding="utf-8")
     from plotly.offline import get_plotlyjs
@@ -316,7 +349,9 @@ def test_report_is_one_self_contained_page(tmp_path, result):
     from explorer.plots.page import unpack
 
     # plotly.js embedded once, packed (gzip + base64), and it is the installed plotly's bundle
-    packed = re.findall(r'<script type="application/gzip\+base64" id="explorer-plotlyjs">([^<]*)</script>', text)
+    packed = re.findall(
+        r'<script type="application/gzip\+base64" id="explorer-plotlyjs">([^<]*)</script>', text
+    )
     assert len(packed) == 1 and unpack(packed[0]) == get_plotlyjs()
     assert "<script src" not in text and "cdn.plot.ly" not in text and "https://" not in text
     # every figure is a packed plotly JSON drawn by the loader
@@ -324,8 +359,8 @@ def test_report_is_one_self_contained_page(tmp_path, result):
     assert len(specs) == 8 and all("data" in json.loads(unpack(b)) for b in specs)
     assert "Confirmed designs" in text and "rise_time_ms" in text and "Leakage check" in text
     assert "Transient: step 1 mm" in text
-    assert text.count('class="plotly-graph-div"') == 8           # 5 maps, feasibility, Pareto, 1 transient
-    assert [p.name for p in tmp_path.iterdir()] == ["report.html"]   # atomic: no temporary file left
+    assert text.count('class="plotly-graph-div"') == 8  # 5 maps, feasibility, Pareto, 1 transient
+    assert [p.name for p in tmp_path.iterdir()] == ["report.html"]  # atomic: no temporary file left
     for col in ("A_r0_mm2", "qvr_max_lpm", "stroke_margin_um"):
         assert col in text
     s = result.summary()
@@ -336,7 +371,7 @@ def test_report_rewrites_atomically_and_rejects_non_figures(tmp_path, result):
     path = report.write_report(tmp_path, result)
     first = path.stat().st_ino
     path2 = report.write_report(tmp_path, result)
-    assert path2 == path and path.stat().st_ino != first     # replaced by a rename, not rewritten
+    assert path2 == path and path.stat().st_ino != first  # replaced by a rename, not rewritten
     with pytest.raises(TypeError, match="plotly Figure"):
         report.write_report(tmp_path / "x", result, transient_figures=[("bad", object())])
     assert not (tmp_path / "x" / "report.html").exists()
@@ -346,13 +381,13 @@ def test_write_maps(tmp_path, study):
     paths = report.write_maps(study, tmp_path)
     assert paths == [tmp_path / "maps.html"]
     text = paths[0].read_text(encoding="utf-8")
-    assert text.count('class="plotly-graph-div"') == 6           # 5 maps and the feasibility map
+    assert text.count('class="plotly-graph-div"') == 6  # 5 maps and the feasibility map
     assert "<script src" not in text
 
 
 def test_png_export_needs_kaleido(tmp_path, monkeypatch, study):
     fig = maps.flow_force_map(study)
-    monkeypatch.setitem(sys.modules, "kaleido", None)             # as if kaleido were absent
+    monkeypatch.setitem(sys.modules, "kaleido", None)  # as if kaleido were absent
     with pytest.raises(report.KaleidoUnavailable, match="pip install kaleido"):
         report.write_pngs({"flow force": fig}, tmp_path)
 
@@ -368,10 +403,14 @@ def test_png_export_with_kaleido(tmp_path, study):
 
 # ---- plotting stays out of the model ----------------------------------------------------------
 
+
 def test_model_modules_do_not_import_plotly():
-    code = ("import sys, explorer, explorer.api, explorer.design, explorer.sweep, explorer.ranking, "
-            "explorer.study, explorer.units, explorer.simplified, explorer.cli, explorer.plots\n"
-            "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'plotly')))")
-    out = subprocess.run([sys.executable, "-c", "import json\n" + code], capture_output=True, text=True,
-                         cwd=ROOT, check=True)
+    code = (
+        "import sys, explorer, explorer.api, explorer.physics.constraints, explorer.analysis.survey.grid_sweep, explorer.analysis.survey.ranking, "
+        "explorer.inputs.study, explorer.core.units, explorer.physics.simplified, explorer.cli, explorer.plots\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'plotly')))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", "import json\n" + code], capture_output=True, text=True, cwd=ROOT, check=True
+    )
     assert json.loads(out.stdout) == []

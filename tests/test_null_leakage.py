@@ -4,7 +4,7 @@ At null the pressure force (p - p_T) pi d^2/4 on the closure member (eq 18) plus
 hysteresis remnant force K_dv |n| (eqs 23-24) is held by the pre-compression k_rb x0
 (eq 17); below that the valve floats off its seat to the opening where the force balance
 meets the orifice balance (11), (14), (16). The simplified model solves that balance
-(explorer.simplified.null_float_eq11_14_18, through design.evaluate_arrays); the full model
+(explorer.physics.simplified.null_float_eq11_14_18, through design.evaluate_arrays); the full model
 integrates eqs (1)-(26) through a small step and its return to zero. Both are swept over x0
 from 0 to beyond the fail-safe value of eq (34), on the paper's stage and on a larger one.
 
@@ -21,13 +21,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from explorer.design import BOUC_WEN_DEFAULTS, REMNANT_VOLTAGE, Stage, evaluate_arrays
-from explorer.params import Bender, MainStage, OperatingPoint, Oil
-from explorer.simplified import bouc_wen_remnant_eq24, valve_area_eq15_16
-from explorer.study import load_study
-from explorer.transient import Pilot, StepTest, simulate, system_from_study
-from explorer.transient import model as M
-from explorer.transient.paper import CMBR08, paper_study
+from explorer.inputs.study import load_study
+from explorer.physics.constraints import BOUC_WEN_DEFAULTS, REMNANT_VOLTAGE, Stage, evaluate_arrays
+from explorer.physics.params import Bender, MainStage, Oil, OperatingPoint
+from explorer.physics.simplified import bouc_wen_remnant_eq24, valve_area_eq15_16
+from explorer.physics.transient import Pilot, StepTest, simulate, system_from_study
+from explorer.physics.transient import model as M
+from explorer.physics.transient.paper import CMBR08, paper_study
 
 CMBR05 = Bender("CMBR05", L_max=70e-6, F_b_max=29.0, k_rb=410000.0)
 
@@ -36,18 +36,23 @@ CMBR05 = Bender("CMBR05", L_max=70e-6, F_b_max=29.0, k_rb=410000.0)
 STAGES = {
     "paper 7 mm/210 bar, d 1 mm, CMBR08": (
         dict(main_stage=MainStage(), operating_point=OperatingPoint()),
-        dict(A_r0=1e-7, d=1e-3, bender=CMBR08)),
+        dict(A_r0=1e-7, d=1e-3, bender=CMBR08),
+    ),
     "8 mm/280 bar, d 0.7 mm, CMBR05": (
-        dict(main_stage=MainStage(spool_diameter=8e-3, slot_width=8e-3, max_stroke=0.8e-3),
-             operating_point=OperatingPoint(supply_pressure=280e5, tank_pressure=1e5)),
-        dict(A_r0=0.15e-6, d=0.7e-3, bender=CMBR05)),
+        dict(
+            main_stage=MainStage(spool_diameter=8e-3, slot_width=8e-3, max_stroke=0.8e-3),
+            operating_point=OperatingPoint(supply_pressure=280e5, tank_pressure=1e5),
+        ),
+        dict(A_r0=0.15e-6, d=0.7e-3, bender=CMBR05),
+    ),
 }
 SMALL_STEP = 0.1  # of the stroke
 
 
 def _stage(sections, remnant_voltage):
-    return Stage(sections["main_stage"], sections["operating_point"], Oil(), 1e-6, 1.2,
-                 remnant_voltage=remnant_voltage)
+    return Stage(
+        sections["main_stage"], sections["operating_point"], Oil(), 1e-6, 1.2, remnant_voltage=remnant_voltage
+    )
 
 
 def _simplified(stage, design, x0):
@@ -78,7 +83,11 @@ def test_simplified_null_leakage_matches_full_model(label, hysteresis):
         assert r.success, r.message
         swing = float(np.abs(r.Y[:, [M.IVAL, M.IVAR]]).max())
         pl = system.pilot
-        n = bouc_wen_remnant_eq24(pl.bw_alpha * pl.bw_dv, pl.bw_beta, pl.bw_delta, swing, cycles=1) if hysteresis else 0.0
+        n = (
+            bouc_wen_remnant_eq24(pl.bw_alpha * pl.bw_dv, pl.bw_beta, pl.bw_delta, swing, cycles=1)
+            if hysteresis
+            else 0.0
+        )
         o = _simplified(_stage(sections, abs(n)), design, x0)
         q_full = r.metrics["q_null_lpm"]
         q_simple = float(o["q_null"]) * 6e4
@@ -87,7 +96,8 @@ def test_simplified_null_leakage_matches_full_model(label, hysteresis):
         print(f"{label} x0 {x0 * 1e6:6.1f} um: simplified {q_simple:.4f}, full {q_full:.4f} L/min")
         assert q_simple == pytest.approx(q_full, rel=0.10), (
             f"x0 = {x0 * 1e6:.1f} um: simplified {q_simple:.4f} L/min (x_null {float(o['x_null']) * 1e6:.2f} um), "
-            f"full {q_full:.4f} L/min (x {r.metrics['x_null_l_um']:.2f}/{r.metrics['x_null_r_um']:.2f} um)")
+            f"full {q_full:.4f} L/min (x {r.metrics['x_null_l_um']:.2f}/{r.metrics['x_null_r_um']:.2f} um)"
+        )
     assert floating >= 4  # the sweep covers the floating region, not only seated valves
 
 
@@ -138,7 +148,7 @@ def test_default_remnant_is_the_bouc_wen_of_the_full_model_defaults():
     # a while n > 0 falling, a + 2 b n once n < 0): independent check of the integration
     a, b, V = 0.24, 0.012, 100.0
     n_top = a / (2 * b) * (1 - math.exp(-2 * b * V))
-    V_zero = V - n_top / a                 # where n crosses 0 on the way down
+    V_zero = V - n_top / a  # where n crosses 0 on the way down
     n_end = -a / (2 * b) * (1 - math.exp(-2 * b * V_zero))
     assert one == pytest.approx(n_end, abs=2e-3)
 
@@ -155,7 +165,9 @@ def test_valve_area_smooth_bore_limit_within_its_bound():
     assert (A >= hard * 2 ** (-1 / 16) * (1 - 1e-12)).all()
     assert (A / hard).min() == pytest.approx(2 ** (-1 / 16), abs=1e-3)  # reached where x + r = d/4
     for xi in (0.0, 30e-6, d / 4, 0.3e-3):
-        assert M.valve_area(xi, d, r, False, 16.0) == pytest.approx(float(valve_area_eq15_16(xi, d, r)), rel=1e-12)
+        assert M.valve_area(xi, d, r, False, 16.0) == pytest.approx(
+            float(valve_area_eq15_16(xi, d, r)), rel=1e-12
+        )
     # far below the bore (the paper's x_max, A_c/A_n = 0.22) it is the curtain area to 1e-9
     assert M.valve_area(54.06e-6, 1e-3, r, False, 16.0) == pytest.approx(math.pi * 1e-3 * 55.06e-6, rel=1e-9)
 
@@ -165,8 +177,8 @@ def test_floating_valve_flutter_is_not_numerics():
     peak, near the bender's own m0/k_rb frequency of 656 Hz) rather than rest at the static
     balance: tolerances 100x tighter, a 4x smaller largest step and half the output step give
     the same frequency, amplitude (5 %) and mean leakage (2 %)."""
-    from explorer.transient import Solver
-    from explorer.transient.paper import paper_system
+    from explorer.physics.transient import Solver
+    from explorer.physics.transient.paper import paper_system
 
     system = paper_system().with_(x0=0.0)
     out = []
@@ -190,16 +202,24 @@ def test_the_simplified_remnant_follows_the_studys_hysteresis():
     study = load_study(Path(__file__).resolve().parent.parent / "studies" / "paper.toml")
     assert study.stage().remnant_voltage == pytest.approx(REMNANT_VOLTAGE, rel=1e-12)
     wide = study.replace(pilot={"bw_dv": 0.29})
-    assert wide.stage().remnant_voltage == pytest.approx(abs(bouc_wen_remnant_eq24(0.29, 0.012, 0.012, 100.0, 3)))
+    assert wide.stage().remnant_voltage == pytest.approx(
+        abs(bouc_wen_remnant_eq24(0.29, 0.012, 0.012, 100.0, 3))
+    )
     assert study.replace(pilot={"hysteresis": False}).stage().remnant_voltage == 0.0
     args = dict(A_r0=1e-7, d=0.8e-3, L_max=115e-6, F_b_max=39.0, k_rb=340000.0)
-    q = [evaluate_arrays(s.stage(), x0=float(s.stage().x0_failsafe(0.8e-3, 340000.0)), **args)["q_null"]
-         for s in (study.replace(pilot={"hysteresis": False}), study, wide)]
+    q = [
+        evaluate_arrays(s.stage(), x0=float(s.stage().x0_failsafe(0.8e-3, 340000.0)), **args)["q_null"]
+        for s in (study.replace(pilot={"hysteresis": False}), study, wide)
+    ]
     assert q[0] <= q[1] <= q[2] and q[2] > q[0]
 
 
 @settings(max_examples=300, deadline=None)
-@given(gap=st.floats(0.0, 5e-3), d=st.floats(0.1e-3, 3e-3), p=st.sampled_from([1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]))
+@given(
+    gap=st.floats(0.0, 5e-3),
+    d=st.floats(0.1e-3, 3e-3),
+    p=st.sampled_from([1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]),
+)
 def test_full_model_valve_area_is_the_p_norm_of_its_docstring(gap, d, p):
     """The full model's bore limit computes (1 + (A_c/A_n)^p)^(-1/p) by squarings and square roots
     when p is a power of two (its default 16): the same value as the two powers, to rounding,

@@ -12,14 +12,19 @@ import numpy as np
 import pytest
 
 from explorer import cli
+from explorer.analysis.optimise import (
+    OBJECTIVES,
+    PARETO_COLUMNS,
+    inner_problem,
+    optimise,
+    parse_optimise_section,
+)
+from explorer.analysis.optimise.inner import ElasticProblem
+from explorer.analysis.survey.grid_sweep import build_grid, sweep
 from explorer.api import evaluate
-from explorer.errors import StudyError, UnitError
-from explorer.optimise import (OBJECTIVES, PARETO_COLUMNS, inner_problem, optimise,
-                               parse_optimise_section)
-from explorer.optimise.inner import ElasticProblem
-from explorer.study import load_study, study_from_dict
-from explorer.sweep import build_grid, sweep
-from explorer.units import DISPLAY_FACTOR
+from explorer.core.errors import StudyError, UnitError
+from explorer.core.units import DISPLAY_FACTOR
+from explorer.inputs.study import load_study, study_from_dict
 
 PAPER = Path(__file__).resolve().parents[1] / "studies" / "paper.toml"
 MM, UM, MM2, LPM = (DISPLAY_FACTOR[k] for k in ("mm", "um", "mm2", "lpm"))
@@ -73,7 +78,7 @@ def test_optimum_never_worse_than_dense_sweep_and_sweep_converges(study, rule):
         assert best <= opt + 2e-6, (n, best, opt)
         gaps.append(opt - best)
     assert all(g2 <= g1 + 1e-9 for g1, g2 in zip(gaps, gaps[1:])), gaps
-    assert gaps[0] > 1e-3          # the coarse grid really is coarse: the test can fail
+    assert gaps[0] > 1e-3  # the coarse grid really is coarse: the test can fail
     # finest grid step 0.00075 mm in d. Fail-safe: smooth optimum at d* ~ 0.44 mm, curvature of
     # x_max + x0 ~ 1.6e3 µm/mm², gap <= 0.5·1.6e3·0.00075² ≈ 5e-4 µm. Minimum rule: the optimum
     # is the kink where (32) starts to need x0 (d² = F_b,max/c), slopes -56 and +417 µm/mm on
@@ -86,7 +91,7 @@ def test_paper_optimum_locked_and_closed_form(study, default_result):
     # locked values (the code's own, 1e-6 relative) so that an unintended change shows
     assert o["bender"] == "CMBR07"
     assert o["stroke_margin_um"] == pytest.approx(22.98023, rel=1e-6)
-    assert o["A_r0_mm2"] == pytest.approx(0.17523, rel=1e-3)   # flat minimum of x_max: loose
+    assert o["A_r0_mm2"] == pytest.approx(0.17523, rel=1e-3)  # flat minimum of x_max: loose
     assert o["active"] == "fail_safe"
     # closed form: with x0 on the fail-safe bound a·d², stroke margin L − h/d − a·d² is largest at
     # d = (h/(2a))^(1/3) (unless (33) or the d bounds cut it). The value is flat there, so the
@@ -107,8 +112,9 @@ def test_every_returned_design_passes_the_design_core(study):
         res = optimise(study, objective=obj, points=12)
         assert res.feasible, obj
         assert res.optimum["feasible"] is True, obj
-        rows = res.pareto[res.pareto["status"].isin(["optimal", "optimal_inaccurate"])
-                          & res.pareto["d_mm"].notna()]
+        rows = res.pareto[
+            res.pareto["status"].isin(["optimal", "optimal_inaccurate"]) & res.pareto["d_mm"].notna()
+        ]
         assert len(rows) > 10, obj
         for r in rows.itertuples():
             rec = evaluate(study, A_r0=r.A_r0_mm2 / MM2, d=r.d_mm / MM, bender=r.bender, x0=r.x0_mm / MM)
@@ -117,8 +123,18 @@ def test_every_returned_design_passes_the_design_core(study):
 
 def test_pareto_columns_and_front(default_result):
     p = default_result.pareto
-    for c in ("bender", "A_r0_mm2", "qvr_max_lpm", "d_mm", "x0_mm", "x_max_mm", "stroke_margin_um",
-              "force_margin_N", "active", "status"):
+    for c in (
+        "bender",
+        "A_r0_mm2",
+        "qvr_max_lpm",
+        "d_mm",
+        "x0_mm",
+        "x_max_mm",
+        "stroke_margin_um",
+        "force_margin_N",
+        "active",
+        "status",
+    ):
         assert c in p.columns
     assert list(p.columns) == PARETO_COLUMNS
     assert len(p) == 25 * 6
@@ -152,9 +168,9 @@ def test_duals_are_sensitivities(study):
     # exactly k_rb·1 µm of force margin: the dual, the finite difference and the physics agree
     res = optimise(study, objective="force_margin", points=5)
     o = res.optimum
-    k = study.catalog[o["bender"]].k_rb / UM          # N/µm
+    k = study.catalog[o["bender"]].k_rb / UM  # N/µm
     assert "stroke" in o["active"].split(";")
-    assert o["duals"]["stroke"] == pytest.approx(k, rel=1e-6)       # solver tolerance
+    assert o["duals"]["stroke"] == pytest.approx(k, rel=1e-6)  # solver tolerance
     assert o["sensitivities"]["per_um_L_max"] == pytest.approx(k, rel=1e-6)
     # stroke objective along the rising branch of the front: d(margin)/d(qvr) from the duals
     # (envelope theorem) against a difference of neighbouring optimal values
@@ -176,11 +192,14 @@ def test_solver_status_surfaced_not_swallowed(study):
     assert again.feasible and not [w for w in again.warnings if "solver" in w]
 
 
-@pytest.mark.parametrize("req, needle, short", [
-    ({"stroke_margin": "50 um"}, "stroke_margin >= 50 µm (31)", 50 - 22.98023),
-    ({"qvr_max": "1.0 L/min"}, "qvr_max <= 1 L/min cannot be met", None),
-    ({"benders": ["CMBR03"]}, "stroke (31)", None),
-])
+@pytest.mark.parametrize(
+    "req, needle, short",
+    [
+        ({"stroke_margin": "50 um"}, "stroke_margin >= 50 µm (31)", 50 - 22.98023),
+        ({"qvr_max": "1.0 L/min"}, "qvr_max <= 1 L/min cannot be met", None),
+        ({"benders": ["CMBR03"]}, "stroke (31)", None),
+    ],
+)
 def test_infeasible_request_names_the_constraint(study, req, needle, short):
     res = optimise(study, requirements=req, points=4)
     assert not res.feasible
@@ -193,15 +212,28 @@ def test_infeasible_request_names_the_constraint(study, req, needle, short):
 
 
 def test_parse_optimise_section():
-    spec = parse_optimise_section({"objective": "min_d", "points": 50, "requirements": {
-        "qvr_max": "1.2 L/min", "stroke_margin": "5 um", "d_min": "0.6 mm", "fail_safe": True,
-        "benders": ["CMBR08"]}}, "s.toml")
+    spec = parse_optimise_section(
+        {
+            "objective": "min_d",
+            "points": 50,
+            "requirements": {
+                "qvr_max": "1.2 L/min",
+                "stroke_margin": "5 um",
+                "d_min": "0.6 mm",
+                "fail_safe": True,
+                "benders": ["CMBR08"],
+            },
+        },
+        "s.toml",
+    )
     r = spec.reqs
     assert spec.objective == "min_d" and spec.points == 50
     assert r.qvr_max == pytest.approx(1.2 / LPM) and r.stroke_margin == pytest.approx(5e-6)
     assert r.d_min == pytest.approx(6e-4) and r.benders == ("CMBR08",) and r.fail_safe is True
-    assert parse_optimise_section(dataclasses.asdict(spec), "again") == spec       # resolved round trip
-    with pytest.raises(StudyError, match=r"s\.toml \[optimise\]: unknown key 'objectve'; did you mean 'objective'"):
+    assert parse_optimise_section(dataclasses.asdict(spec), "again") == spec  # resolved round trip
+    with pytest.raises(
+        StudyError, match=r"s\.toml \[optimise\]: unknown key 'objectve'; did you mean 'objective'"
+    ):
         parse_optimise_section({"objectve": "min_d"}, "s.toml")
     with pytest.raises(StudyError, match="did you mean 'qvr_max'"):
         parse_optimise_section({"requirements": {"qvr_mx": "1 L/min"}}, "s.toml")
@@ -214,8 +246,16 @@ def test_parse_optimise_section():
 
 
 def test_study_section_drives_optimise():
-    st = study_from_dict({"optimise": {"objective": "min_d", "points": 4,
-                                       "requirements": {"d_min": "0.6 mm", "benders": ["CMBR08"]}}}, "x.toml")
+    st = study_from_dict(
+        {
+            "optimise": {
+                "objective": "min_d",
+                "points": 4,
+                "requirements": {"d_min": "0.6 mm", "benders": ["CMBR08"]},
+            }
+        },
+        "x.toml",
+    )
     res = optimise(st)
     assert res.objective == "min_d" and len(res.pareto) == 4
     assert res.optimum["bender"] == "CMBR08" and res.optimum["d_mm"] >= 0.6 - 1e-12
@@ -228,8 +268,12 @@ def test_cli_writes_outputs_and_json(tmp_path, capsys):
     points = load_study(PAPER).sections["optimise"].points  # the paper study's front grid
     assert set(payload) == {"optimum", "pareto"} and len(payload["pareto"]) == points * 6
     assert payload["optimum"]["bender"] == "CMBR07"
-    assert (tmp_path / "pareto.csv").read_text().splitlines()[0].startswith(
-        "bender,A_r0_mm2,qvr_max_lpm,d_mm,x0_mm,x_max_mm,stroke_margin_um,force_margin_N,active")
+    assert (
+        (tmp_path / "pareto.csv")
+        .read_text()
+        .splitlines()[0]
+        .startswith("bender,A_r0_mm2,qvr_max_lpm,d_mm,x0_mm,x_max_mm,stroke_margin_um,force_margin_N,active")
+    )
     assert json.loads((tmp_path / "optimum.json").read_text())["why_not_better"]
     rc = cli.main(["optimise", str(tmp_path / "missing.toml")])
     assert rc == 2 and "not found" in capsys.readouterr().err
@@ -237,7 +281,7 @@ def test_cli_writes_outputs_and_json(tmp_path, capsys):
 
 def test_infeasible_front_rows_say_why(study):
     """A front point with no design names the constraint and the shortfall, not just "not solved":
-    CMBR03 lacks stroke everywhere (MODEL.md), by more than the 44.7 µm it misses at its best A_r0."""
+    CMBR03 lacks stroke everywhere (docs/model.md), by more than the 44.7 µm it misses at its best A_r0."""
     res = optimise(study, points=12)
     p = res.pareto
     rows = p[(p["bender"] == "CMBR03") & (p["status"] != "no_operating_point")]

@@ -1,5 +1,5 @@
 """The optimiser and the null leakage after motion (review): the floating-valve null state of the
-simplified model (explorer/design.py evaluate_arrays x_null, q_null with the hysteresis remnant
+simplified model (explorer/physics/constraints.py evaluate_arrays x_null, q_null with the hysteresis remnant
 force) is reported for the optimum and the front, and ``[optimise.requirements] seated_at_null``
 constrains the inner problem to designs that stay shut at null."""
 
@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from explorer import cli
-from explorer.design import evaluate_arrays
-from explorer.errors import StudyError
-from explorer.optimise import OBJECTIVES, optimise, parse_optimise_section
-from explorer.study import load_study
-from explorer.units import DISPLAY_FACTOR
+from explorer.analysis.optimise import OBJECTIVES, optimise, parse_optimise_section
+from explorer.core.errors import StudyError
+from explorer.core.units import DISPLAY_FACTOR
+from explorer.inputs.study import load_study
+from explorer.physics.constraints import evaluate_arrays
 
 PAPER = Path(__file__).resolve().parents[1] / "studies" / "paper.toml"
 MM, UM, MM2, LPM = (DISPLAY_FACTOR[k] for k in ("mm", "um", "mm2", "lpm"))
@@ -36,8 +36,16 @@ def seated(study):
 
 def _null(study, o):
     b = study.catalog[o["bender"]]
-    return evaluate_arrays(study.stage(), o["A_r0_mm2"] / MM2, o["d_mm"] / MM, b.L_max, b.F_b_max, b.k_rb,
-                           o["x0_mm"] / MM, fail_safe=True)
+    return evaluate_arrays(
+        study.stage(),
+        o["A_r0_mm2"] / MM2,
+        o["d_mm"] / MM,
+        b.L_max,
+        b.F_b_max,
+        b.k_rb,
+        o["x0_mm"] / MM,
+        fail_safe=True,
+    )
 
 
 def test_default_optimum_floats_and_says_so(study):
@@ -60,11 +68,12 @@ def test_default_optimum_floats_and_says_so(study):
     cat = {b.name: b for b in study.catalog}
     for r in rows.itertuples():
         b = cat[r.bender]
-        e = evaluate_arrays(study.stage(), r.A_r0_mm2 / MM2, r.d_mm / MM, b.L_max, b.F_b_max, b.k_rb,
-                            r.x0_mm / MM)
+        e = evaluate_arrays(
+            study.stage(), r.A_r0_mm2 / MM2, r.d_mm / MM, b.L_max, b.F_b_max, b.k_rb, r.x0_mm / MM
+        )
         assert r.x_null_um == pytest.approx(float(e["x_null"]) * UM, rel=1e-9, abs=1e-12)
         assert r.q_null_lpm == pytest.approx(float(e["q_null"]) * LPM, rel=1e-9)
-    assert (rows["x_null_um"] > 0).any()          # the default front floats somewhere
+    assert (rows["x_null_um"] > 0).any()  # the default front floats somewhere
 
 
 def test_seated_optimum_is_seated_on_the_exact_bound(study, seated):
@@ -76,8 +85,15 @@ def test_seated_optimum_is_seated_on_the_exact_bound(study, seated):
     # on the exact bound (eqs 11, 14, 16 with the roughness area, not the conservative p_null = p_P
     # of the conic problem): 1e-9 less pre-compression and the valve floats
     b = study.catalog[o["bender"]]
-    less = evaluate_arrays(study.stage(), o["A_r0_mm2"] / MM2, o["d_mm"] / MM, b.L_max, b.F_b_max, b.k_rb,
-                           o["x0_mm"] / MM * (1 - 1e-9))
+    less = evaluate_arrays(
+        study.stage(),
+        o["A_r0_mm2"] / MM2,
+        o["d_mm"] / MM,
+        b.L_max,
+        b.F_b_max,
+        b.k_rb,
+        o["x0_mm"] / MM * (1 - 1e-9),
+    )
     assert float(less["x_null"]) > 0.0
     # every solved front row meets it too
     rows = seated.pareto[seated.pareto["d_mm"].notna()]
@@ -119,7 +135,7 @@ def test_seated_optimum_never_worse_than_dense_sweep_of_seated_designs(study, se
     assert glob[0] <= o["stroke_margin_um"] + 1e-6, (glob, o["stroke_margin_um"])
     assert glob[1] == o["bender"] and o["stroke_margin_um"] - glob[0] < 1.0
     A0, d0, x00 = o["A_r0_mm2"] / MM2, o["d_mm"] / MM, o["x0_mm"] / MM
-    Ab = np.linspace(A0 * 0.98, A0, 41)                     # qvr_max <= 1.2 L/min binds: A_r0 <= A0
+    Ab = np.linspace(A0 * 0.98, A0, 41)  # qvr_max <= 1.2 L/min binds: A_r0 <= A0
     db = np.linspace(d0 - 5e-6, d0 + 5e-6, 201)
     box = _seated_sweep(study, [o["bender"]], Ab, db, lambda b: np.linspace(x00 - 1e-7, x00 + 1e-7, 401), q)
     assert box[0] <= o["stroke_margin_um"] + 1e-6, (box, o["stroke_margin_um"])

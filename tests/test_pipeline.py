@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 import explorer
-from explorer.errors import StudyError
+from explorer.core.errors import StudyError
 from explorer.pipeline import Cache, build_tasks, run_pipeline, run_tasks
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -55,14 +55,24 @@ def test_confirmed_table_and_requirements(tmp_path):
     res = run_pipeline(study, tmp_path / "out", backend="serial", report=False)
     c = pd.read_csv(tmp_path / "out" / "confirmed.csv")
     assert len(c) == 2 and c["success"].all()
-    for col in ["qvr_max_lpm", "stroke_margin_um", "rise_time_ms_at_1mm", "overshoot_pct_at_1mm",
-                "q_null_lpm_at_1mm", "phase_lag_deg_at_50Hz", "requirements_pass", "failed_requirements"]:
+    for col in [
+        "qvr_max_lpm",
+        "stroke_margin_um",
+        "rise_time_ms_at_1mm",
+        "overshoot_pct_at_1mm",
+        "q_null_lpm_at_1mm",
+        "phase_lag_deg_at_50Hz",
+        "requirements_pass",
+        "failed_requirements",
+    ]:
         assert col in c.columns
     # the 1-degree phase-lag requirement cannot be met: it is named as the failing one
     assert not c["requirements_pass"].any()
     assert c["failed_requirements"].str.contains("phase_lag_deg_at_50Hz").all()
     ranked = pd.read_csv(tmp_path / "out" / "ranked.csv")
-    assert list(ranked["confirmed"].iloc[:2]) == ["fail", "fail"] and ranked["confirmed"].iloc[2:].isna().all()
+    assert (
+        list(ranked["confirmed"].iloc[:2]) == ["fail", "fail"] and ranked["confirmed"].iloc[2:].isna().all()
+    )
     assert res.n_failures == 0
 
 
@@ -98,17 +108,46 @@ def test_failed_simulation_marks_its_row(tmp_path):
 
 
 def test_cli_scheduler_needs_dask(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "explorer.cli", "run", str(ROOT / "studies" / "paper.toml"),
-                        "--backend", "loky", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, cwd=tmp_path)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "explorer.cli",
+            "run",
+            str(ROOT / "studies" / "paper.toml"),
+            "--backend",
+            "loky",
+            "--scheduler",
+            "tcp://127.0.0.1:1",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert r.returncode == 2 and "needs --backend dask" in r.stderr and not (tmp_path / "o").exists()
 
 
 def test_cli_reports_failures_in_exit_status(tmp_path):
     p = tmp_path / "small.toml"
     p.write_text(SMALL + "[solver]\nmax_steps = 20\n")
-    r = subprocess.run([sys.executable, "-m", "explorer.cli", "run", str(p), "--out", str(tmp_path / "o"),
-                        "--backend", "serial"], capture_output=True, text=True, cwd=tmp_path)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "explorer.cli",
+            "run",
+            str(p),
+            "--out",
+            str(tmp_path / "o"),
+            "--backend",
+            "serial",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert r.returncode == 3 and "completed with 4 failures" in r.stdout, r.stdout + r.stderr
 
 
@@ -155,13 +194,16 @@ def test_killed_run_resumes_without_redoing_work(tmp_path):
     assert len(pd.read_csv(out / "confirmed.csv")) == 4
 
 
-@pytest.mark.parametrize("text, fragment", [
-    ('[requirements]\nrise_tme_ms = "<= 7"\n', "did you mean 'rise_time_ms'"),
-    ('[requirements]\nrise_time_ms = "about 7"\n', "write a bound"),
-    ('[tests]\nsteps = ["1 bar"]\n', "[tests].steps[0]"),
-    ('[tests]\nsine = ["50 Hz"]\n', "did you mean 'sines'"),
-    ('[execution]\nbackend = "ray"\n', "'loky', 'serial' or 'dask'"),
-])
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        ('[requirements]\nrise_tme_ms = "<= 7"\n', "did you mean 'rise_time_ms'"),
+        ('[requirements]\nrise_time_ms = "about 7"\n', "write a bound"),
+        ('[tests]\nsteps = ["1 bar"]\n', "[tests].steps[0]"),
+        ('[tests]\nsine = ["50 Hz"]\n', "did you mean 'sines'"),
+        ('[execution]\nbackend = "ray"\n', "'loky', 'serial' or 'dask'"),
+    ],
+)
 def test_bad_pipeline_sections(tmp_path, text, fragment):
     p = tmp_path / "s.toml"
     p.write_text(text)
@@ -172,16 +214,46 @@ def test_bad_pipeline_sections(tmp_path, text, fragment):
 
 def test_cli_simulate_json_contract(tmp_path):
     plot = tmp_path / "step.html"
-    r = subprocess.run([sys.executable, "-m", "explorer.cli", "simulate", str(ROOT / "studies" / "paper.toml"),
-                        "--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR08", "--step", "1", "--json",
-                        "--plot", str(plot)], capture_output=True, text=True, cwd=tmp_path)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "explorer.cli",
+            "simulate",
+            str(ROOT / "studies" / "paper.toml"),
+            "--Ar0",
+            "0.1",
+            "--d",
+            "1.0",
+            "--bender",
+            "CMBR08",
+            "--step",
+            "1",
+            "--json",
+            "--plot",
+            str(plot),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    for key in ["rise_time_ms", "overshoot_pct", "settling_time_ms", "x_open_max_mm", "v_max_mps", "qv_max_lpm",
-                "q_null_lpm", "Q_setpoint_lpm", "success", "message"]:
+    for key in [
+        "rise_time_ms",
+        "overshoot_pct",
+        "settling_time_ms",
+        "x_open_max_mm",
+        "v_max_mps",
+        "qv_max_lpm",
+        "q_null_lpm",
+        "Q_setpoint_lpm",
+        "success",
+        "message",
+    ]:
         assert key in out
     assert out["success"] is True
-    # MODEL.md: at the 1 mm step the largest opening and velocity come close to x_max and v_max
+    # docs/model.md: at the 1 mm step the largest opening and velocity come close to x_max and v_max
     assert out["x_open_max_mm"] == pytest.approx(0.05406, rel=0.15)
     assert out["v_max_mps"] == pytest.approx(0.25, rel=0.15)
     html = plot.read_text()
@@ -189,21 +261,57 @@ def test_cli_simulate_json_contract(tmp_path):
 
 
 def test_cli_simulate_sine_and_errors(tmp_path):
-    base = [sys.executable, "-m", "explorer.cli", "simulate", str(ROOT / "studies" / "paper.toml"),
-            "--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR08"]
+    base = [
+        sys.executable,
+        "-m",
+        "explorer.cli",
+        "simulate",
+        str(ROOT / "studies" / "paper.toml"),
+        "--Ar0",
+        "0.1",
+        "--d",
+        "1.0",
+        "--bender",
+        "CMBR08",
+    ]
     r = subprocess.run(base + ["--sine", "50", "--json"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["success"] and 0 < out["phase_lag_deg"] < 90 and out["amplitude_ratio_db"] < 0
-    bad = [sys.executable, "-m", "explorer.cli", "simulate", str(ROOT / "studies" / "paper.toml"),
-           "--Ar0", "0.03", "--d", "1.0", "--bender", "CMBR08", "--step", "1"]
+    bad = [
+        sys.executable,
+        "-m",
+        "explorer.cli",
+        "simulate",
+        str(ROOT / "studies" / "paper.toml"),
+        "--Ar0",
+        "0.03",
+        "--d",
+        "1.0",
+        "--bender",
+        "CMBR08",
+        "--step",
+        "1",
+    ]
     r = subprocess.run(bad, capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and "no operating point" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_cli_maps_writes_self_contained_page(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "explorer.cli", "maps", str(ROOT / "studies" / "paper.toml"),
-                        "--out", str(tmp_path / "m")], capture_output=True, text=True, cwd=tmp_path)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "explorer.cli",
+            "maps",
+            str(ROOT / "studies" / "paper.toml"),
+            "--out",
+            str(tmp_path / "m"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     page = (tmp_path / "m" / "maps.html").read_text()
     # every figure (5 paper maps, the feasibility map, the Pareto plot) packed, drawn by the page's loader
@@ -217,8 +325,21 @@ def test_cli_maps_png_export(tmp_path):
 
     if shutil.which("chromium") is None and not os.environ.get("CI"):
         pytest.skip("needs Chromium: apt-get install -y chromium")
-    r = subprocess.run([sys.executable, "-m", "explorer.cli", "maps", str(ROOT / "studies" / "paper.toml"),
-                        "--out", str(tmp_path / "m"), "--png"], capture_output=True, text=True, cwd=tmp_path)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "explorer.cli",
+            "maps",
+            str(ROOT / "studies" / "paper.toml"),
+            "--out",
+            str(tmp_path / "m"),
+            "--png",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     pngs = sorted((tmp_path / "m" / "png").glob("*.png"))
     # every figure of the report the maps command draws (issue 15): 5 maps, feasibility, Pareto
@@ -233,18 +354,24 @@ def test_pool_run_with_early_bands_equals_the_serial_run(tmp_path):
     the serial run's, value for value."""
     # 64 sample points: 2 sweep designs and a reference x 2 tests x 64 = 384 band runs, three
     # batches of STOP_CHUNK in the pool; the optimum's band runs here
-    text = (SMALL.replace("[unknowns]\nenabled = false\n", "[unknowns]\nsamples = 64\n")
-            + '[optimise]\nobjective = "stroke_margin"\npoints = 5\n[execution]\nmin_parallel = 0\n'
-            + '[[reference_designs]]\nname = "paper"\nA_r0 = "0.1 mm^2"\nd = "1 mm"\nbender = "CMBR08"\n')
+    text = (
+        SMALL.replace("[unknowns]\nenabled = false\n", "[unknowns]\nsamples = 64\n")
+        + '[optimise]\nobjective = "stroke_margin"\npoints = 5\n[execution]\nmin_parallel = 0\n'
+        + '[[reference_designs]]\nname = "paper"\nA_r0 = "0.1 mm^2"\nd = "1 mm"\nbender = "CMBR08"\n'
+    )
     p = tmp_path / "bands.toml"
     p.write_text(text)
     study = explorer.load_study(p)
     out = {}
     for backend in ("serial", "loky"):
         res = run_pipeline(study, tmp_path / backend, backend=backend, jobs=2, report=False, progress=False)
-        assert ("bands_early_s" in res.timings) == (backend == "loky")   # only the pool run takes the early path
-        out[backend] = (_numeric(pd.read_csv(tmp_path / backend / "confirmed.csv")),
-                        pd.read_csv(tmp_path / backend / "bands.csv"))
+        assert ("bands_early_s" in res.timings) == (
+            backend == "loky"
+        )  # only the pool run takes the early path
+        out[backend] = (
+            _numeric(pd.read_csv(tmp_path / backend / "confirmed.csv")),
+            pd.read_csv(tmp_path / backend / "bands.csv"),
+        )
     assert {0, -1} <= set(out["loky"][1]["rank"])  # the optimum's band (run here) and the reference's
     pd.testing.assert_frame_equal(out["serial"][0], out["loky"][0])
     pd.testing.assert_frame_equal(out["serial"][1], out["loky"][1])
@@ -265,5 +392,5 @@ def test_background_raises_each_error_where_it_is_waited_for():
     with pytest.raises(ZeroDivisionError):
         b.first()
     with pytest.raises(ZeroDivisionError):
-        b.second()                                 # waits for the thread: the first call's error again
-    assert ran == []                               # an error in the first call skips the second
+        b.second()  # waits for the thread: the first call's error again
+    assert ran == []  # an error in the first call skips the second

@@ -7,10 +7,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import explorer
-from explorer.design import BIT, CONSTRAINTS, Stage, evaluate_arrays
-from explorer.ranking import pareto_rank
-from explorer.study import Range
-from explorer.sweep import build_grid, sweep
+from explorer.analysis.survey.grid_sweep import build_grid, sweep
+from explorer.analysis.survey.ranking import pareto_rank
+from explorer.inputs.study import Range
+from explorer.physics.constraints import BIT, CONSTRAINTS, Stage, evaluate_arrays
 
 STAGE = Stage()
 A_star = STAGE.A_r0_min
@@ -37,8 +37,15 @@ def test_operating_point_exists_exactly_above_threshold(A_r0):
     assert ok == (A_r0 > A_star) or abs(A_r0 / A_star - 1) < 1e-9
 
 
-@given(areas, diams, st.floats(1e-6, 300e-6), st.floats(1e-6, 300e-6), st.floats(0, 100e-6),
-       st.floats(1, 60), st.floats(0.05e6, 2e6))
+@given(
+    areas,
+    diams,
+    st.floats(1e-6, 300e-6),
+    st.floats(1e-6, 300e-6),
+    st.floats(0, 100e-6),
+    st.floats(1, 60),
+    st.floats(0.05e6, 2e6),
+)
 def test_more_free_stroke_never_hurts(A_r0, d, L1, L2, x0, F, k):
     lo, hi = sorted((L1, L2))
     o = evaluate_arrays(STAGE, A_r0, d, np.array([lo, hi]), F, k, x0)
@@ -47,8 +54,15 @@ def test_more_free_stroke_never_hurts(A_r0, d, L1, L2, x0, F, k):
     assert o["stroke_margin"][1] >= o["stroke_margin"][0]
 
 
-@given(areas, diams, st.floats(0, 100e-6), st.floats(0, 100e-6), st.floats(1e-6, 300e-6),
-       st.floats(1, 60), st.floats(0.05e6, 2e6))
+@given(
+    areas,
+    diams,
+    st.floats(0, 100e-6),
+    st.floats(0, 100e-6),
+    st.floats(1e-6, 300e-6),
+    st.floats(1, 60),
+    st.floats(0.05e6, 2e6),
+)
 def test_pre_compression_trades_stroke_for_force(A_r0, d, xa, xb, L, F, k):
     lo, hi = sorted((xa, xb))
     o = evaluate_arrays(STAGE, A_r0, d, L, F, k, np.array([lo, hi]))
@@ -77,19 +91,24 @@ def test_no_operating_point_is_infeasible_with_reason_not_nan():
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.integers(2, 12), st.integers(2, 12), st.sampled_from(["fail-safe", "minimum", "range"]),
-       st.booleans())
+@given(
+    st.integers(2, 12), st.integers(2, 12), st.sampled_from(["fail-safe", "minimum", "range"]), st.booleans()
+)
 def test_sweep_kernel_matches_broadcast_evaluation(na, nd, rule, fail_safe):
     """The fused compiled loop gives the same feasible points, margins and violation counts as
     plain numpy broadcasting."""
     study = explorer.default_study()
     x0 = Range(0.0, 80e-6, 3) if rule == "range" else rule
-    ds = dataclasses.replace(study.design_space, A_r0=Range(0.03e-6, 0.5e-6, na), d=Range(0.3e-3, 2e-3, nd),
-                             x0=x0)
-    s = study.replace(design_space=ds, constraints=dataclasses.replace(study.constraints, fail_safe=fail_safe))
+    ds = dataclasses.replace(
+        study.design_space, A_r0=Range(0.03e-6, 0.5e-6, na), d=Range(0.3e-3, 2e-3, nd), x0=x0
+    )
+    s = study.replace(
+        design_space=ds, constraints=dataclasses.replace(study.constraints, fail_safe=fail_safe)
+    )
     g = build_grid(s)
-    A, D, K, B = np.meshgrid(g.A_r0, g.d, np.arange(g.x0.shape[0]), np.arange(len(g.bender_names)),
-                             indexing="ij")
+    A, D, K, B = np.meshgrid(
+        g.A_r0, g.d, np.arange(g.x0.shape[0]), np.arange(len(g.bender_names)), indexing="ij"
+    )
     X0 = g.x0[K, np.searchsorted(g.d, D), B]
     o = evaluate_arrays(s.stage(), A, D, g.L_max[B], g.F_b_max[B], g.k_rb[B], X0, fail_safe=fail_safe)
     res = sweep(s, points_per_chunk=7)  # tiny chunks: the chunking must not change anything
@@ -106,8 +125,11 @@ def _brute_rank(f1, f2):
     layer = 0
     while left:
         layer += 1
-        front = [i for i in left if not any(
-            f1[j] <= f1[i] and f2[j] <= f2[i] and (f1[j] < f1[i] or f2[j] < f2[i]) for j in left)]
+        front = [
+            i
+            for i in left
+            if not any(f1[j] <= f1[i] and f2[j] <= f2[i] and (f1[j] < f1[i] or f2[j] < f2[i]) for j in left)
+        ]
         for i in front:
             rank[i] = layer
         left -= set(front)

@@ -36,8 +36,14 @@ def readme_blocks(text: str) -> list[dict]:
             while j < len(lines) and not lines[j].startswith("```"):
                 j += 1
             prev = next((lines[k] for k in range(i - 1, -1, -1) if lines[k].strip()), "")
-            blocks.append({"lang": m.group(1), "code": "\n".join(lines[i + 1:j]), "line": i + 1,
-                           "skip": bool(SKIP.match(prev.strip()))})
+            blocks.append(
+                {
+                    "lang": m.group(1),
+                    "code": "\n".join(lines[i + 1 : j]),
+                    "line": i + 1,
+                    "skip": bool(SKIP.match(prev.strip())),
+                }
+            )
             i = j + 1
         else:
             i += 1
@@ -55,21 +61,33 @@ def scratch(tmp_path_factory):
 
 
 def test_the_marker_and_the_parser():
-    text = "a\n<!-- readme-test: skip: slow -->\n```sh\nfalse\n```\n\n```python\nx = 1\n```\n```toml\n[a]\n```\n"
+    text = (
+        "a\n<!-- readme-test: skip: slow -->\n```sh\nfalse\n```\n\n```python\nx = 1\n```\n```toml\n[a]\n```\n"
+    )
     got = [(b["lang"], b["skip"], b["code"]) for b in readme_blocks(text)]
     assert got == [("sh", True, "false"), ("python", False, "x = 1"), ("toml", False, "[a]")]
     assert any(b["lang"] == "sh" and not b["skip"] for b in BLOCKS)
     assert any(b["lang"] == "python" and not b["skip"] for b in BLOCKS)
 
 
-@pytest.mark.parametrize("block", [b for b in BLOCKS if b["lang"] == "sh" and not b["skip"]],
-                         ids=lambda b: f"README.md:{b['line']}")
+@pytest.mark.parametrize(
+    "block",
+    [b for b in BLOCKS if b["lang"] == "sh" and not b["skip"]],
+    ids=lambda b: f"README.md:{b['line']}",
+)
 def test_readme_shell_block_runs(block, scratch):
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    proc = subprocess.run(["bash", "-euo", "pipefail", "-c", block["code"]], cwd=scratch, env=env,
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, (f"README.md:{block['line']} exited {proc.returncode}\n"
-                                  f"{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+    proc = subprocess.run(
+        ["bash", "-euo", "pipefail", "-c", block["code"]],
+        cwd=scratch,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, (
+        f"README.md:{block['line']} exited {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    )
 
 
 def test_readme_python_blocks_run_in_order(scratch, monkeypatch):

@@ -11,14 +11,19 @@ import pandas as pd
 import pytest
 
 import explorer
-from explorer.errors import StudyError
+from explorer.core.errors import StudyError
+from explorer.inputs.study import study_sections
+from explorer.inputs.study.requirements import (
+    DEFAULT_REQUIREMENTS,
+    STEADY_WINDOW,
+    Requirement,
+    requirements_lines,
+    study_requirements,
+)
+from explorer.inputs.study.tests import resolve_tests
+from explorer.physics.transient.metrics import step_metrics
 from explorer.pipeline import run_pipeline
 from explorer.pipeline.checks import design_status, design_verdicts
-from explorer.study.requirements import (DEFAULT_REQUIREMENTS, STEADY_WINDOW, Requirement, requirements_lines,
-                                         study_requirements)
-from explorer.study import study_sections
-from explorer.study.tests import resolve_tests
-from explorer.transient.metrics import step_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -31,20 +36,24 @@ def load(tmp_path, text, name="s"):
 
 # ---- [requirements] parsing -------------------------------------------------------------
 
-@pytest.mark.parametrize("value, fragment", [
-    ('"<= 7e"', "is not a bound"),
-    ('"<= ."', "is not a bound"),
-    ('"<= +-"', "is not a bound"),
-    ('"<= 1e999"', "finite"),
-    ('"about 7"', "is not a bound"),
-    ("{min = 5, max = 1}", "min = 5 is above max = 1"),
-    ("{}", "bounds nothing"),
-    ("{max = nan}", "must be a finite number"),
-    ("{max = inf}", "must be a finite number"),
-    ('{max = "7"}', "is not a number"),
-    ("{maximum = 7}", "unknown key 'maximum'"),
-    ("true", "is not a bound"),
-])
+
+@pytest.mark.parametrize(
+    "value, fragment",
+    [
+        ('"<= 7e"', "is not a bound"),
+        ('"<= ."', "is not a bound"),
+        ('"<= +-"', "is not a bound"),
+        ('"<= 1e999"', "finite"),
+        ('"about 7"', "is not a bound"),
+        ("{min = 5, max = 1}", "min = 5 is above max = 1"),
+        ("{}", "bounds nothing"),
+        ("{max = nan}", "must be a finite number"),
+        ("{max = inf}", "must be a finite number"),
+        ('{max = "7"}', "is not a number"),
+        ("{maximum = 7}", "unknown key 'maximum'"),
+        ("true", "is not a bound"),
+    ],
+)
 def test_malformed_bounds_are_one_clear_line(tmp_path, value, fragment):
     with pytest.raises(StudyError) as exc:
         load(tmp_path, f"[requirements]\nrise_time_ms = {value}\n")
@@ -62,6 +71,7 @@ def test_off_needs_a_default_and_unknown_metrics_are_named(tmp_path):
 
 
 # ---- [tests] relative to the stroke -------------------------------------------------------
+
 
 def test_default_tests_follow_the_stroke(tmp_path):
     study = load(tmp_path, '[main_stage]\nmax_stroke = "0.8 mm"\n')
@@ -83,7 +93,7 @@ def test_percentages_and_the_stroke_follow_replace(tmp_path):
     tests = resolve_tests(smaller)
     assert tests.steps == pytest.approx([0.15e-3, 0.5e-3]) and tests.sine_amplitude == pytest.approx(0.3e-3)
     # the resolved form reads back the same
-    again = explorer.study.study_from_dict(study.resolved(), "<resolved>")
+    again = explorer.inputs.study.study_from_dict(study.resolved(), "<resolved>")
     assert again.resolved() == study.resolved()
 
 
@@ -100,6 +110,7 @@ def test_explicit_step_beyond_the_stroke_fails_only_where_tests_run(tmp_path):
 
 # ---- the requirements in force ----------------------------------------------------------
 
+
 def test_defaults_in_force_relative_to_the_stroke(tmp_path):
     study = load(tmp_path, '[main_stage]\nmax_stroke = "0.8 mm"\n')
     reqs = {r.name: r for r in study_requirements(study)}
@@ -110,21 +121,31 @@ def test_defaults_in_force_relative_to_the_stroke(tmp_path):
         assert reqs[f"hold_ripple_um_at_{lab}"].max == pytest.approx(16.0)
         sse = reqs[f"steady_state_error_um_at_{lab}"]
         assert (sse.min, sse.max) == pytest.approx((-8.0, 8.0))
-        assert reqs[f"settling_time_ms_at_{lab}"].max == pytest.approx(15.0)   # 20 ms hold - 5 ms window
+        assert reqs[f"settling_time_ms_at_{lab}"].max == pytest.approx(15.0)  # 20 ms hold - 5 ms window
     # null leakage after every test, sines included; phase lag at every sine
-    assert {"q_null_lpm_at_50Hz", "q_null_lpm_at_100Hz", "phase_lag_deg_at_50Hz", "phase_lag_deg_at_100Hz"} <= set(reqs)
+    assert {
+        "q_null_lpm_at_50Hz",
+        "q_null_lpm_at_100Hz",
+        "phase_lag_deg_at_50Hz",
+        "phase_lag_deg_at_100Hz",
+    } <= set(reqs)
     assert "rise_time_ms_at_50Hz" not in reqs
     assert all(len(line) <= 120 for line in requirements_lines(tuple(reqs.values())))
 
 
 def test_switching_defaults_off_and_overriding(tmp_path):
-    study = load(tmp_path, '[requirements]\novershoot_pct = false\nrise_time_ms_at_0.3mm = "off"\n'
-                           'hold_ripple_um = "<= 5"\nsettling_time_ms_at_1mm = "<= 9"\n')
+    study = load(
+        tmp_path,
+        '[requirements]\novershoot_pct = false\nrise_time_ms_at_0.3mm = "off"\n'
+        'hold_ripple_um = "<= 5"\nsettling_time_ms_at_1mm = "<= 9"\n',
+    )
     reqs = {r.name: r for r in study_requirements(study)}
     assert not any(r.metric == "overshoot_pct" for r in reqs.values())
     assert "rise_time_ms_at_0.3mm" not in reqs and "rise_time_ms_at_0.5mm" in reqs
-    assert all(reqs[f"hold_ripple_um_at_{lab}"].max == 5 and reqs[f"hold_ripple_um_at_{lab}"].origin == "study"
-               for lab in ("0.3mm", "0.5mm", "0.7mm", "1mm"))
+    assert all(
+        reqs[f"hold_ripple_um_at_{lab}"].max == 5 and reqs[f"hold_ripple_um_at_{lab}"].origin == "study"
+        for lab in ("0.3mm", "0.5mm", "0.7mm", "1mm")
+    )
     assert reqs["settling_time_ms_at_1mm"].max == 9 and reqs["settling_time_ms_at_0.7mm"].max == 15
     only = load(tmp_path, '[requirements]\ndefaults = false\nphase_lag_deg_at_50Hz = "<= 45"\n', "only")
     assert [r.name for r in study_requirements(only)] == ["phase_lag_deg_at_50Hz"]
@@ -150,22 +171,27 @@ def test_verdicts_nan_fails_and_nothing_is_unchecked():
 
 # ---- real runs ----------------------------------------------------------------------------
 
+
 def _paper_without_requirements(tmp_path, extra=""):
     """The paper's study, no [requirements] (and no optimiser), on a small grid around its design,
     with the paper's own design confirmed beside the ranked ones (when the study names it)."""
     full = (ROOT / "studies" / "paper.toml").read_text()
     text = full[: full.index("[requirements]")]
     if "[[reference_designs]]" in full:
-        text += full[full.index("[[reference_designs]]"):]
-    text = text.replace('A_r0 = { min = "0.05 mm^2", max = "0.4 mm^2", n = 141, scale = "lin" }',
-                        'A_r0 = ["0.1 mm^2", "0.15 mm^2"]')
-    text = text.replace('d = { min = "0.4 mm", max = "1.6 mm", n = 121, scale = "lin" }', 'd = ["0.8 mm", "1 mm"]')
+        text += full[full.index("[[reference_designs]]") :]
+    text = text.replace(
+        'A_r0 = { min = "0.05 mm^2", max = "0.4 mm^2", n = 141, scale = "lin" }',
+        'A_r0 = ["0.1 mm^2", "0.15 mm^2"]',
+    )
+    text = text.replace(
+        'd = { min = "0.4 mm", max = "1.6 mm", n = 121, scale = "lin" }', 'd = ["0.8 mm", "1 mm"]'
+    )
     text = text.replace('benders = "all"', 'benders = ["CMBR07", "CMBR08"]').replace("top_k = 5", "top_k = 3")
     sections = {spec.name for _, spec in study_sections()}
     if "tuning" in sections:
-        text += '\n[tuning]\nmode = "fixed"\n'   # the paper's gains, whose error split hunts
+        text += '\n[tuning]\nmode = "fixed"\n'  # the paper's gains, whose error split hunts
     if "unknowns" in sections:
-        text += '\n[unknowns]\nenabled = false\n'   # the nominal model only: these tests are on its verdicts
+        text += "\n[unknowns]\nenabled = false\n"  # the nominal model only: these tests are on its verdicts
     p = tmp_path / "paper_small.toml"
     p.write_text(text + extra)
     return explorer.load_study(p)
@@ -192,12 +218,18 @@ def test_paper_study_without_requirements_is_checked_against_the_defaults(tmp_pa
                 assert any(f.startswith(name + ":") and ("never" in f or "no finite" in f) for f in failed)
         assert row["confirmed_status"] == ("pass" if not failed else "fail")
     # a hunting design fails on ripple or settling at the test where it hunts
-    hunts = [(row, lab) for _, row in c.iterrows() for lab in ("0.3mm", "0.5mm", "0.7mm", "1mm")
-             if row[f"hunting_at_{lab}"] and row[f"hunting_amplitude_um_at_{lab}"] > 20]
+    hunts = [
+        (row, lab)
+        for _, row in c.iterrows()
+        for lab in ("0.3mm", "0.5mm", "0.7mm", "1mm")
+        if row[f"hunting_at_{lab}"] and row[f"hunting_amplitude_um_at_{lab}"] > 20
+    ]
     assert hunts, "the paper's error split hunts at 0.7 mm on the paper's design"
     for row, lab in hunts:
-        assert (f"hold_ripple_um_at_{lab}:" in row["failed_requirements"]
-                or f"settling_time_ms_at_{lab}:" in row["failed_requirements"])
+        assert (
+            f"hold_ripple_um_at_{lab}:" in row["failed_requirements"]
+            or f"settling_time_ms_at_{lab}:" in row["failed_requirements"]
+        )
     # the virgin step beside the last repeat's
     assert {"rise_time_ms_first_at_0.3mm", "rise_time_ms_worst_at_0.3mm", "threshold_um"} <= set(c.columns)
     # the requirements in force are written down with the run
@@ -220,12 +252,21 @@ def test_reference_designs_have_the_same_source_in_confirmed_and_requirements_cs
     """requirements.csv labelled a [[reference_designs]] row (negative rank) ``source = sweep``
     while confirmed.csv said ``reference``: one rule (confirm.design_source) for both."""
     from explorer.pipeline.confirmation import confirm, confirm_verdicts, design_source
-    from explorer.pipeline.robust import REFERENCE_SOURCE
+    from explorer.pipeline.robust_stage import REFERENCE_SOURCE
     from explorer.pipeline.tasks import OPTIMUM_RANK, Task
 
-    cols = {"bender": "CMBR08", "A_r0_mm2": 0.1, "d_mm": 1.0, "x0_mm": 0.058, "x_max_mm": 1.0,
-            "qvr_max_lpm": 1.0, "stroke_margin_um": 10.0, "force_margin_N": 1.0, "q_null_lpm": 0.1,
-            "pareto_rank": 1}
+    cols = {
+        "bender": "CMBR08",
+        "A_r0_mm2": 0.1,
+        "d_mm": 1.0,
+        "x0_mm": 0.058,
+        "x_max_mm": 1.0,
+        "qvr_max_lpm": 1.0,
+        "stroke_margin_um": 10.0,
+        "force_margin_N": 1.0,
+        "q_null_lpm": 0.1,
+        "pareto_rank": 1,
+    }
     lookup = pd.DataFrame([{"rank": 1, **cols}, {"rank": -1, **cols}])
     optimum = dict(cols)
     tasks = [Task(f"k{r}", r, "0.3mm", None, None) for r in (1, -1, OPTIMUM_RANK)]
@@ -245,7 +286,7 @@ def test_threshold_is_rounded_to_the_resolution_of_its_bisection():
     from explorer.pipeline.confirmation import bracket_rounded
 
     assert bracket_rounded(54.06227418, 51.50253) == (54.0, 52.0)
-    assert bracket_rounded(1.0, 0.0) == (1.0, 0.0)                   # the lowest step resolved
+    assert bracket_rounded(1.0, 0.0) == (1.0, 0.0)  # the lowest step resolved
     assert bracket_rounded(7.123456, 6.9) == pytest.approx((7.1, 6.9))
-    up, low = bracket_rounded(math.nan, 500.0)                         # not even the largest step
+    up, low = bracket_rounded(math.nan, 500.0)  # not even the largest step
     assert math.isnan(up) and low == 500.0

@@ -1,6 +1,6 @@
 """The shipped JSON Schema and the study parsers accept the same keys, section for section.
 
-``explorer/study/study.schema.json`` is generated from the sections' schema functions, and a
+``explorer/inputs/study/study.schema.json`` is generated from the sections' schema functions, and a
 test (test_layout / test_everyday) holds the shipped file equal to the generated one; the
 custom sections' schemas are written beside their parsers, so nothing there tied a parser's
 keys to its schema's. Here each table gets one key that no section knows: the parser's
@@ -17,21 +17,32 @@ from pathlib import Path
 import pytest
 
 import explorer
-from explorer.errors import ExplorerError
+from explorer.core.errors import ExplorerError
 
 ROOT = Path(__file__).resolve().parent.parent
-SCHEMA = json.loads((ROOT / "explorer" / "study" / "study.schema.json").read_text())
-UNKNOWN = "qqqqqqqqqqqq"   # close to no key of any section: the message lists them all
+SCHEMA = json.loads((ROOT / "explorer" / "inputs" / "study" / "study.schema.json").read_text())
+UNKNOWN = "qqqqqqqqqqqq"  # close to no key of any section: the message lists them all
 
 #: tables whose keys are free-form: [requirements] takes any metric name (checked on its own below)
 FREE_FORM = {"requirements"}
 
-TABLES = [(name, f"[{name}]", sub["properties"]) for name, sub in SCHEMA["properties"].items()
-          if sub.get("type") == "object" and name not in FREE_FORM]
-TABLES += [("optimise.requirements", "[optimise]\n[optimise.requirements]",
-            SCHEMA["properties"]["optimise"]["properties"]["requirements"]["properties"]),
-           ("reference_designs", '[[reference_designs]]\nname = "r"\nA_r0 = "0.1 mm^2"\nd = "1 mm"\nbender = "CMBR08"',
-            SCHEMA["properties"]["reference_designs"]["items"]["properties"])]
+TABLES = [
+    (name, f"[{name}]", sub["properties"])
+    for name, sub in SCHEMA["properties"].items()
+    if sub.get("type") == "object" and name not in FREE_FORM
+]
+TABLES += [
+    (
+        "optimise.requirements",
+        "[optimise]\n[optimise.requirements]",
+        SCHEMA["properties"]["optimise"]["properties"]["requirements"]["properties"],
+    ),
+    (
+        "reference_designs",
+        '[[reference_designs]]\nname = "r"\nA_r0 = "0.1 mm^2"\nd = "1 mm"\nbender = "CMBR08"',
+        SCHEMA["properties"]["reference_designs"]["items"]["properties"],
+    ),
+]
 
 
 def _known_keys(tmp_path, header: str) -> set[str]:
@@ -57,7 +68,7 @@ def test_requirements_schema_takes_the_parser_s_metrics(tmp_path):
     req = SCHEMA["properties"]["requirements"]
     assert set(req["properties"]) == {"defaults"}
     p = tmp_path / "s.toml"
-    p.write_text("[requirements]\ndefaults = false\nrise_time_ms = \"<= 7\"\n")
+    p.write_text('[requirements]\ndefaults = false\nrise_time_ms = "<= 7"\n')
     assert explorer.load_study(p) is not None
     metrics = _known_keys(tmp_path, "[requirements]")
     assert "rise_time_ms" in metrics and "q_null_lpm" in metrics

@@ -8,17 +8,16 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 
 import explorer
-from explorer.errors import EXIT_YIELD_NOT_MET
-from explorer.pipeline.robust import robust_stage
-from explorer.selection import design_distance, select_distinct
-from explorer.study.tolerances import PARAMETERS
-from explorer.survey import run_study
-from explorer.tolerances import study_tolerances, yield_arrays
+from explorer.analysis.robust.selection import design_distance, select_distinct
+from explorer.analysis.robust.tolerances import study_tolerances, yield_arrays
+from explorer.analysis.survey.study_survey import run_study
+from explorer.core.errors import EXIT_YIELD_NOT_MET
+from explorer.inputs.study.tolerances import PARAMETERS
+from explorer.pipeline.robust_stage import robust_stage
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "studies" / "paper.toml"
@@ -47,13 +46,20 @@ def test_confirmed_candidates_are_pairwise_distinct(paper):
 
 
 def test_neighbouring_grid_points_are_not_distinct():
-    t = pd.DataFrame({"bender": ["CMBR08"] * 3 + ["CMBR07"], "A_r0_mm2": [0.1, 0.1025, 0.3, 0.1],
-                      "d_mm": [0.8, 0.8, 1.2, 0.8], "x0_mm": [0.03, 0.03, 0.07, 0.08],
-                      "robust_rank": [1, 1, 1, 1], "qvr_max_lpm": [1.18, 1.181, 1.3, 1.2],
-                      "stroke_margin_p05_um": [1.0, 1.1, 9.0, 3.0]})
+    t = pd.DataFrame(
+        {
+            "bender": ["CMBR08"] * 3 + ["CMBR07"],
+            "A_r0_mm2": [0.1, 0.1025, 0.3, 0.1],
+            "d_mm": [0.8, 0.8, 1.2, 0.8],
+            "x0_mm": [0.03, 0.03, 0.07, 0.08],
+            "robust_rank": [1, 1, 1, 1],
+            "qvr_max_lpm": [1.18, 1.181, 1.3, 1.2],
+            "stroke_margin_p05_um": [1.0, 1.1, 9.0, 3.0],
+        }
+    )
     spans = [0.35, 1.2, 0.1]
     assert design_distance(t, 0, 1, spans) < 0.05 < design_distance(t, 0, 2, spans)
-    assert design_distance(t, 0, 3, spans) >= 1.0       # another bender
+    assert design_distance(t, 0, 3, spans) >= 1.0  # another bender
     chosen = select_distinct(t, 4, 0.05, spans=spans)
     assert not {0, 1} <= set(chosen) and 3 in chosen
 
@@ -80,7 +86,7 @@ def test_the_papers_design_is_a_reference_with_its_own_yield(paper):
     assert [r["name"] for r in refs] == ["paper"]
     r = refs[0]
     assert r["bender"] == "CMBR08" and r["A_r0_mm2"] == pytest.approx(0.1) and r["d_mm"] == pytest.approx(1.0)
-    assert r["x0_mm"] == pytest.approx(0.05793, abs=5e-6)           # Table 3's fail-safe x0
+    assert r["x0_mm"] == pytest.approx(0.05793, abs=5e-6)  # Table 3's fail-safe x0
     tol = study_tolerances(study)
     b = list(study.catalog)
     i = [x.name for x in b].index("CMBR08")
@@ -91,8 +97,13 @@ def test_the_papers_design_is_a_reference_with_its_own_yield(paper):
 
 def test_large_spool_says_no_design_meets_the_yield_with_its_own_exit_status(tmp_path):
     out = tmp_path / "o"
-    r = subprocess.run([sys.executable, "-m", "explorer.cli", "run", str(LARGE), "--out", str(out), "--no-confirm"],
-                       capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-m", "explorer.cli", "run", str(LARGE), "--out", str(out), "--no-confirm"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=600,
+    )
     rec = json.loads((out / "recommendation.json").read_text())
     if rec["meets_min_yield"]:
         assert r.returncode == 0 and rec["design"]["yield"] >= 0.99
@@ -110,29 +121,29 @@ def _paper_dict():
 
     d = tomllib.loads(PAPER.read_text())
     d.pop("reference_designs", None)
-    d["optimise"]["points"] = 2          # the front is not under test here: the optimum is exact
+    d["optimise"]["points"] = 2  # the front is not under test here: the optimum is exact
     return d
 
 
 def test_optimiser_returns_one_of_the_listed_orifices():
-    from explorer.optimise import optimise
-    from explorer.study import study_from_dict
+    from explorer.analysis.optimise import optimise
+    from explorer.inputs.study import study_from_dict
 
     d = _paper_dict()
-    sizes = [0.08, 0.1, 0.12, 0.15, 0.2]                     # mm², orifices one can buy
+    sizes = [0.08, 0.1, 0.12, 0.15, 0.2]  # mm², orifices one can buy
     d["design_space"]["A_r0"] = [f"{a} mm^2" for a in sizes]
     o = optimise(study_from_dict(d, str(PAPER), PAPER.parent))
     assert o.feasible
     A = o.optimum["A_r0_mm2"]
     assert min(abs(A - a) for a in sizes) <= 1e-12 * A, A
-    assert o.optimum["qvr_max_lpm"] <= 1.2                   # the study's [optimise.requirements]
+    assert o.optimum["qvr_max_lpm"] <= 1.2  # the study's [optimise.requirements]
 
 
 def test_optimiser_keeps_the_sweeps_x0_rule_when_fail_safe_is_off():
     """With x0 = "fail-safe" the sweep sets x0 to eq (34)'s value whatever [constraints] says; the
     optimiser's x0 is bounded by that value too, not free down to 0."""
-    from explorer.optimise import optimise
-    from explorer.study import study_from_dict
+    from explorer.analysis.optimise import optimise
+    from explorer.inputs.study import study_from_dict
 
     d = _paper_dict()
     d["constraints"] = {"fail_safe": False}
@@ -144,8 +155,8 @@ def test_optimiser_keeps_the_sweeps_x0_rule_when_fail_safe_is_off():
 
 
 def test_robust_objective_backs_the_constraints_off_by_their_spread():
-    from explorer.optimise.robust import BACKOFF_TOL, optimise_robust
-    from explorer.study import study_from_dict
+    from explorer.analysis.optimise.backoff import BACKOFF_TOL, optimise_robust
+    from explorer.inputs.study import study_from_dict
 
     d = _paper_dict()
     d["optimise"]["requirements"] = {"qvr_max": "1.3 L/min", "benders": ["CMBR08"]}
@@ -166,8 +177,8 @@ def test_robust_objective_backs_the_constraints_off_by_their_spread():
 def test_optimiser_with_listed_bores_and_orifices_matches_the_sweep_of_the_same_lists():
     """Lists of A_r0 and d are discrete sizes: the optimiser's answer is the best point of the
     sweep over exactly those sizes (same x0 rule, same constraints, qvr_max <= 1.2 L/min)."""
-    from explorer.optimise import optimise
-    from explorer.study import study_from_dict
+    from explorer.analysis.optimise import optimise
+    from explorer.inputs.study import study_from_dict
 
     d = _paper_dict()
     d["design_space"]["A_r0"] = ["0.08 mm^2", "0.1 mm^2", "0.12 mm^2", "0.15 mm^2"]

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import explorer
-from explorer import simplified as sm
-from explorer.design import Stage, evaluate_arrays
+from explorer.physics import simplified as sm
+from explorer.physics.constraints import Stage, evaluate_arrays
 
 TABLE3 = {  # column: (printed value, half a unit of the last printed digit)
     "x_max_mm": (0.05406, 0.000005),
@@ -59,9 +59,9 @@ def test_independent_closed_form():
 
 
 def test_rounded_spool_area_misses_table3():
-    """MODEL.md: Table 3 follows only from the unrounded A_s; the printed 38.5 mm² moves x_max
+    """docs/model.md: Table 3 follows only from the unrounded A_s; the printed 38.5 mm² moves x_max
     off its printed digit (0.05409 mm against 0.05406 mm)."""
-    from explorer.params import MainStage
+    from explorer.physics.params import MainStage
 
     stage = Stage(main_stage=MainStage(spool_end_area=38.5e-6))
     o = evaluate_arrays(stage, 0.1e-6, 1e-3, 115e-6, 39.0, 340e3, 0.0)
@@ -70,11 +70,11 @@ def test_rounded_spool_area_misses_table3():
 
 
 def test_recomputed_stiffness_gives_the_other_x0():
-    """MODEL.md: 39 N / 115 µm gives x0 = 0.05808 mm, not Table 3's 0.05793 mm."""
+    """docs/model.md: 39 N / 115 µm gives x0 = 0.05808 mm, not Table 3's 0.05793 mm."""
     x0 = sm.x0_failsafe_eq34(1e-3, 39.0 / 115e-6, 210e5, 1e5) * 1e3
     assert abs(x0 - 0.05808) <= 0.000005
 
 
 def test_null_leakage_is_a_few_hundredths(paper_design):
-    """The point of the design (MODEL.md): a few hundredths of a L/min at null, per valve."""
+    """The point of the design (docs/model.md): a few hundredths of a L/min at null, per valve."""
     assert 0.01 < paper_design["q_null_lpm"] < 0.05

@@ -8,11 +8,20 @@ import types
 import numpy as np
 import pytest
 
-from explorer.params import MainStage, Oil, OperatingPoint
-from explorer.transient import (Amplifier, Controller, DemandTest, Pilot, SineTest, Solver, StepTest,
-                                simulate, system_from_study)
-from explorer.transient.metrics import sine_metrics, step_metrics
-from explorer.transient.paper import CMBR08, PAPER_DESIGN, paper_system
+from explorer.physics.params import MainStage, Oil, OperatingPoint
+from explorer.physics.transient import (
+    Amplifier,
+    Controller,
+    DemandTest,
+    Pilot,
+    SineTest,
+    Solver,
+    StepTest,
+    simulate,
+    system_from_study,
+)
+from explorer.physics.transient.metrics import sine_metrics, step_metrics
+from explorer.physics.transient.paper import CMBR08, PAPER_DESIGN, paper_system
 
 SECTIONS = (Pilot, Amplifier, Controller, Solver)
 
@@ -30,15 +39,20 @@ def test_every_field_is_documented(cls):
 
 def test_study_loader_reads_sections_in_engineering_units():
     """The lead's loader converts unit strings with the field metadata: 9 V/mm -> 9000 V/m."""
-    from explorer.study import parse_dataclass_section
+    from explorer.inputs.study import parse_dataclass_section
 
-    c = parse_dataclass_section(Controller, {"K_p": "9 V/mm", "K_I": "450 V/(mm*s)", "K_D": "0.012 V*s/mm",
-                                             "split": "output"}, "<test>", "controller")
+    c = parse_dataclass_section(
+        Controller,
+        {"K_p": "9 V/mm", "K_I": "450 V/(mm*s)", "K_D": "0.012 V*s/mm", "split": "output"},
+        "<test>",
+        "controller",
+    )
     assert c.K_p == pytest.approx(Controller().K_p)
     assert c.K_I == pytest.approx(Controller().K_I)
     assert c.K_D == pytest.approx(Controller().K_D)
-    p = parse_dataclass_section(Pilot, {"r": "1 um", "K_stop": "100 N/um", "spool_end_stop": False},
-                                "<test>", "pilot")
+    p = parse_dataclass_section(
+        Pilot, {"r": "1 um", "K_stop": "100 N/um", "spool_end_stop": False}, "<test>", "pilot"
+    )
     assert p.r == pytest.approx(1e-6) and p.K_stop == pytest.approx(1e8) and p.spool_end_stop is False
     a = parse_dataclass_section(Amplifier, {"capacitance": "3480 nF"}, "<test>", "amplifier")
     assert a.slew_rate == pytest.approx(1.0 / 3.48e-6)
@@ -57,9 +71,15 @@ def test_paper_defaults():
 
 
 def test_system_from_study_namespace():
-    study = types.SimpleNamespace(main_stage=MainStage(), operating_point=OperatingPoint(), oil=Oil(),
-                                  pilot=Pilot(C_rb=30.0), amplifier=Amplifier(), controller=Controller(),
-                                  solver=Solver())
+    study = types.SimpleNamespace(
+        main_stage=MainStage(),
+        operating_point=OperatingPoint(),
+        oil=Oil(),
+        pilot=Pilot(C_rb=30.0),
+        amplifier=Amplifier(),
+        controller=Controller(),
+        solver=Solver(),
+    )
     s = system_from_study(study, bender=CMBR08, **PAPER_DESIGN)
     assert s.pilot.C_rb == 30.0 and s.x_max == PAPER_DESIGN["x_max"]
     bare = types.SimpleNamespace(main_stage=MainStage(), operating_point=OperatingPoint(), oil=Oil())
@@ -77,8 +97,20 @@ def result():
 
 def test_result_frame_columns_and_units(result):
     df = result.to_frame()
-    for col in ("t_ms", "X_ref_mm", "X_mm", "v_mps", "x_l_mm", "x_r_mm", "p_l_bar", "p_r_bar",
-                "qv_l_lpm", "qv_r_lpm", "V_amp_l_V", "V_amp_r_V"):
+    for col in (
+        "t_ms",
+        "X_ref_mm",
+        "X_mm",
+        "v_mps",
+        "x_l_mm",
+        "x_r_mm",
+        "p_l_bar",
+        "p_r_bar",
+        "qv_l_lpm",
+        "qv_r_lpm",
+        "V_amp_l_V",
+        "V_amp_r_V",
+    ):
         assert col in df.columns
     h = result.history()
     np.testing.assert_allclose(df["X_mm"], h["X"] * 1e3)
@@ -93,23 +125,48 @@ def test_result_reports_every_parameter(result):
     for cls, sec in zip(SECTIONS, ("pilot", "amplifier", "controller", "solver")):
         for f in dataclasses.fields(cls):
             assert f"{sec}.{f.name}" in p and f"{sec}.{f.name}" in u
-    for key in ("oil.bulk_modulus", "oil.polytropic_index", "oil.air_fraction", "design.x_max",
-                "bender.k_rb", "derived.p_null", "derived.p_cr_fixed_orifice"):
+    for key in (
+        "oil.bulk_modulus",
+        "oil.polytropic_index",
+        "oil.air_fraction",
+        "design.x_max",
+        "bender.k_rb",
+        "derived.p_null",
+        "derived.p_cr_fixed_orifice",
+    ):
         assert key in p
     assert result.parameters["initial_condition"] == "analytic null"
 
 
 def test_step_metric_keys(result):
-    for k in ("rise_time_ms", "overshoot_pct", "settling_time_ms", "steady_state_error_um",
-              "x_open_max_mm", "x_open_max_l_mm", "x_open_max_r_mm", "v_max_mps", "qv_max_lpm",
-              "q_null_lpm", "q_null_l_lpm", "q_null_r_lpm", "Q_setpoint_lpm", "hold_ripple_um"):
+    for k in (
+        "rise_time_ms",
+        "overshoot_pct",
+        "settling_time_ms",
+        "steady_state_error_um",
+        "x_open_max_mm",
+        "x_open_max_l_mm",
+        "x_open_max_r_mm",
+        "v_max_mps",
+        "qv_max_lpm",
+        "q_null_lpm",
+        "q_null_l_lpm",
+        "q_null_r_lpm",
+        "Q_setpoint_lpm",
+        "hold_ripple_um",
+    ):
         assert k in result.metrics
     # eq (5) at the mean held position X = 0.5 mm + steady-state error, with the default area
     # join b (|X| + c): C_D b (X + c) sqrt((p_P - p_T)/rho0); linear in X > 0, so the mean flow
     # is the flow at the mean position (0.2 %: the position ripples within the window)
     ms, op, oil = MainStage(), OperatingPoint(), Oil()
     X = 0.5e-3 + result.metrics["steady_state_error_um"] * 1e-6 + ms.radial_clearance
-    Q = oil.discharge_coefficient * ms.slot_width * X * math.sqrt((op.supply_pressure - op.tank_pressure) / oil.density)
+    Q = (
+        oil.discharge_coefficient
+        * ms.slot_width
+        * X
+        * math.sqrt((op.supply_pressure - op.tank_pressure) / oil.density)
+    )
     assert result.metrics["Q_setpoint_lpm"] == pytest.approx(Q * 6e4, rel=0.002)
 
 
@@ -150,24 +207,36 @@ def test_sine_run_and_custom_demand():
 
     def ramp(t):
         return min(t / 10e-3, 1.0) * 0.4e-3
+
     ramp.duration = 15e-3
     q = simulate(s, ramp)
     assert q.success
     h = q.history()
     assert h["X_ref"][-1] == pytest.approx(0.4e-3)
     assert h["X"][-1] == pytest.approx(0.4e-3, abs=0.05e-3)
-    assert simulate(s, DemandTest(ramp, 15e-3)).metrics["x_open_max_mm"] == pytest.approx(q.metrics["x_open_max_mm"])
+    assert simulate(s, DemandTest(ramp, 15e-3)).metrics["x_open_max_mm"] == pytest.approx(
+        q.metrics["x_open_max_mm"]
+    )
     with pytest.raises(TypeError):
         simulate(s, 3.0)
 
 
 def test_time_history_figure_and_html(result, tmp_path):
-    from explorer.plots.transient import time_history_figure, write_time_history_html
+    from explorer.plots.time_histories import time_history_figure, write_time_history_html
 
     fig = time_history_figure(result, title="0.5 mm step")
     names = {tr.name for tr in fig.data}
-    assert {"demand X_ref", "spool X", "left valve x_l", "right valve x_r", "left p_l", "right p_r",
-            "left q_v,l", "right q_v,r", "spool velocity"} <= names
+    assert {
+        "demand X_ref",
+        "spool X",
+        "left valve x_l",
+        "right valve x_r",
+        "left p_l",
+        "right p_r",
+        "left q_v,l",
+        "right q_v,r",
+        "spool velocity",
+    } <= names
     assert len(fig.layout.annotations) >= 5  # five panel titles
     fig2 = time_history_figure(result.to_frame(), title="frame")
     assert len(fig2.data) == len(fig.data)
@@ -182,7 +251,9 @@ def test_model_modules_do_not_import_plotly_or_pandas():
     import subprocess
     import sys
 
-    code = ("import sys, explorer.transient; from explorer.transient.paper import paper_system; "
-            "print('plotly' in sys.modules, 'pandas' in sys.modules)")
+    code = (
+        "import sys, explorer.physics.transient; from explorer.physics.transient.paper import paper_system; "
+        "print('plotly' in sys.modules, 'pandas' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split()[0] == "False"

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from explorer.transient import SineTest, StepTest, simulate, threshold
-from explorer.transient.metrics import WORST, limit_cycle, sine_metrics, step_metrics
-from explorer.transient.paper import paper_system
+from explorer.physics.transient import SineTest, StepTest, simulate, threshold
+from explorer.physics.transient.metrics import WORST, limit_cycle, sine_metrics, step_metrics
+from explorer.physics.transient.paper import paper_system
 
 
 @pytest.fixture(scope="module")
@@ -19,6 +19,7 @@ def system():
 
 
 # ---- the limit-cycle detector on known signals ------------------------------------------------
+
 
 def test_limit_cycle_of_a_sustained_sine():
     """A 300 Hz sine of 40 um peak to peak on a 0.7 mm hold: hunting, 40 um, 300 Hz."""
@@ -35,7 +36,7 @@ def test_limit_cycle_of_a_sustained_sine():
 
 def test_limit_cycle_rejects_drift_and_decay():
     t = np.linspace(0.0, 10e-3, 1001)
-    drift = 0.7e-3 * (1 - np.exp(-t / 3e-3))                       # still settling, monotone
+    drift = 0.7e-3 * (1 - np.exp(-t / 3e-3))  # still settling, monotone
     decay = 20e-6 * np.exp(-t / 1e-3) * np.sin(2 * math.pi * 300 * t)  # a decaying transient
     flat = np.full_like(t, 0.7e-3)
     for y in (drift, decay, flat):
@@ -44,6 +45,7 @@ def test_limit_cycle_rejects_drift_and_decay():
 
 
 # ---- step metrics over repeats on a synthetic response ------------------------------------------
+
 
 def _first_order_repeats(test, taus, null_flows, n=60001):
     """X rises to s with time constant taus[i] in repeat i and falls back with the same tau;
@@ -141,6 +143,7 @@ def test_sine_null_hold_metrics():
 
 
 # ---- the full model --------------------------------------------------------------------------
+
 
 def test_first_repeat_is_the_single_step(system):
     """The first of three repeats is the same run as a single step (the demand is the same up

@@ -12,20 +12,23 @@ import math
 import numpy as np
 import pytest
 
-from explorer.transient import SineTest, Solver, StepTest, simulate
-from explorer.transient import model as M
-from explorer.transient.paper import paper_system
+from explorer.physics.transient import SineTest, Solver, StepTest, simulate
+from explorer.physics.transient import model as M
+from explorer.physics.transient.paper import paper_system
 
 FLOOR = {
-    "overshoot_pct": 1.0,            # 1 % overshoot
-    "steady_state_error_um": 5.0,    # 0.5 % of the stroke
-    "X_null_um": 5.0,                # 0.5 % of the stroke
+    "overshoot_pct": 1.0,  # 1 % overshoot
+    "steady_state_error_um": 5.0,  # 0.5 % of the stroke
+    "X_null_um": 5.0,  # 0.5 % of the stroke
     "X_mean_um": 5.0,
-    "x_hold_l_um": 1.0, "x_hold_r_um": 1.0, "x_null_l_um": 1.0, "x_null_r_um": 1.0,  # 2 % of x_max
+    "x_hold_l_um": 1.0,
+    "x_hold_r_um": 1.0,
+    "x_null_l_um": 1.0,
+    "x_null_r_um": 1.0,  # 2 % of x_max
     "phase_lag_deg": 1.0,
-    "amplitude_ratio_db": 0.1,       # 1 % in amplitude
+    "amplitude_ratio_db": 0.1,  # 1 % in amplitude
     "dp_hold_bar": 1.0,
-    "X_null_ripple_um": 5.0,         # 0.5 % of the stroke
+    "X_null_ripple_um": 5.0,  # 0.5 % of the stroke
     "hold_ripple_um": 5.0,
     "hunting_amplitude_um": 5.0,
 }
@@ -159,15 +162,22 @@ def test_compiled_functions_are_cached():
     once, then reuses)."""
     import importlib
 
-    S = importlib.import_module("explorer.transient.simulate")
-    solver = importlib.import_module("explorer.transient.solver")
+    S = importlib.import_module("explorer.physics.transient.system")
+    solver = importlib.import_module("explorer.physics.transient.solver")
 
     for f in (M.rhs, M.orifice_flow, M.demand, solver.rodas4, solver._lu_factor, S._aux_history):
         assert f._cache.__class__.__name__ == "FunctionCache"
 
 
-@pytest.mark.parametrize("change", [{"oil__bulk_modulus": 1.2e9}, {"oil__bulk_modulus": 1.8e9},
-                                    {"oil__polytropic_index": 1.0}, {"oil__air_fraction": 0.01}])
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"oil__bulk_modulus": 1.2e9},
+        {"oil__bulk_modulus": 1.8e9},
+        {"oil__polytropic_index": 1.0},
+        {"oil__air_fraction": 0.01},
+    ],
+)
 def test_unprinted_oil_parameters_hardly_matter(system, base, change):
     """E0 and gamma are not printed in the paper (README: defaults 1.5 GPa, 1.4). Over the
     plausible range the 1 mm step's rise time moves < 2 % and its largest velocity < 3 %:

@@ -1,10 +1,10 @@
-"""Physics checks of the full model, derived from its equations (MODEL.md Section 3), on the
+"""Physics checks of the full model, derived from its equations (docs/model.md Section 3), on the
 paper's design (A_r0 = 0.1 mm^2, d = 1 mm, CMBR08, x0 = 0.05793 mm, x_max = 0.05406 mm).
 
 Nothing here compares with the paper's transient figures; the checks follow from the
 equations: steady null, force balance at a held set point, valve states, mass balance,
 mirror symmetry, and the paper's statement that the 1 mm step reaches the simplified
-model's x_max and v_max (MODEL.md, Section 4 / Table 3).
+model's x_max and v_max (docs/model.md, Section 4 / Table 3).
 """
 
 import math
@@ -12,11 +12,11 @@ import math
 import numpy as np
 import pytest
 
-from explorer.transient import DemandTest, Solver, StepTest, simulate
-from explorer.transient.paper import paper_system
+from explorer.physics.transient import DemandTest, Solver, StepTest, simulate
+from explorer.physics.transient.paper import paper_system
 
 X_MAX_SIMPLIFIED = 0.05406e-3  # m, Table 3 of the paper (eq 29)
-V_MAX_DESIGN = 0.25            # m/s, Table 2: the design velocity of eqs (27)-(30)
+V_MAX_DESIGN = 0.25  # m/s, Table 2: the design velocity of eqs (27)-(30)
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,9 @@ def test_null_leakage_equals_series_orifice_balance(system):
     pressure drops (0.2 bar and 209 bar) are 50x and 15000x their transition pressures, so
     the turbulent formula must hold to 1e-3."""
     q = system.null_leakage_analytic()
-    assert q * 6e4 == pytest.approx(0.02923, abs=5e-5)  # 0.029 L/min per valve, MODEL.md "a few hundredths"
+    assert q * 6e4 == pytest.approx(
+        0.02923, abs=5e-5
+    )  # 0.029 L/min per valve, docs/model.md "a few hundredths"
     r = simulate(system, DemandTest(lambda t: 0.0, 2e-3))
     h = r.history()
     assert h["qv_l"][-1] == pytest.approx(q, rel=1e-3)
@@ -111,13 +113,19 @@ def test_force_balance_at_held_set_point(step05, system):
     assert np.abs(lhs - rhs).max() < 1e-3 * np.abs(rhs).mean()
     # the flow force itself is eq (2) with (3): 2 C_D^2 b X (p_P - p_T) cos(theta)
     ms, op, oil = system.main_stage, system.operating_point, system.oil
-    F = (2 * oil.discharge_coefficient**2 * ms.slot_width * h["X"][w]
-         * (op.supply_pressure - op.tank_pressure) * math.cos(ms.flow_angle))
+    F = (
+        2
+        * oil.discharge_coefficient**2
+        * ms.slot_width
+        * h["X"][w]
+        * (op.supply_pressure - op.tank_pressure)
+        * math.cos(ms.flow_angle)
+    )
     np.testing.assert_allclose(h["F_flow"][w], F, rtol=1e-12)
 
 
 def test_one_mm_step_reaches_simplified_model_design_point(step1):
-    """MODEL.md: at the 1 mm step the active (right) valve's largest opening and the largest
+    """docs/model.md: at the 1 mm step the active (right) valve's largest opening and the largest
     spool velocity come close to the simplified model's x_max and v_max; 15 % is the brief's
     acceptance band. The largest velocity occurs in the middle of the stroke."""
     m = step1.metrics
@@ -181,10 +189,12 @@ def test_hysteresis_remnant_fits_the_fail_safe_margin(system):
     rise = np.array(rise)
     up, down = rise[:20000], rise[20000:][::-1]
     gap = np.max(up[:-1] - down[1:])
-    assert 10.0 <= gap <= 15.0          # % of the 100 V span: the 10-15 % band of piezo actuators
+    assert 10.0 <= gap <= 15.0  # % of the 100 V span: the 10-15 % band of piezo actuators
     p_null = system.null_pressure()
-    margin = (system.bender.k_rb * system.x0
-              - (p_null - system.operating_point.tank_pressure) * math.pi * system.d**2 / 4)
+    margin = (
+        system.bender.k_rb * system.x0
+        - (p_null - system.operating_point.tank_pressure) * math.pi * system.d**2 / 4
+    )
     assert system.bender.K_dv * abs(rise[-1]) < margin
 
 
@@ -233,7 +243,8 @@ def test_annular_gap_hydraulic_diameter_option(system):
     the only result that moves (reviewer's measurement: -8.6 %)."""
     ann = system.with_(pilot__valve_hydraulic_diameter="annulus")
     assert ann.valve_transition_pressure(ann.A_leak_valve) == pytest.approx(
-        system.valve_transition_pressure(system.A_leak_valve) * system.d / system.pilot.r)
+        system.valve_transition_pressure(system.A_leak_valve) * system.d / system.pilot.r
+    )
     a = simulate(system, StepTest(0.5e-3, repeats=1)).metrics
     b = simulate(ann, StepTest(0.5e-3, repeats=1)).metrics
     q = system.null_leakage_analytic() * 6e4

@@ -1,10 +1,10 @@
-"""Each published trend of the paper's Figures 4–8 (as MODEL.md lists them), one test each."""
+"""Each published trend of the paper's Figures 4–8 (as docs/model.md lists them), one test each."""
 
 import numpy as np
 import pytest
 
 import explorer
-from explorer.design import Stage
+from explorer.physics.constraints import Stage
 
 STAGE = Stage()
 A = np.linspace(0.05e-6, 0.40e-6, 7001)
@@ -28,7 +28,7 @@ def test_x_max_flat_minimum_near_0p175():
 def test_x_max_inverse_in_d():
     """Fig. 4: x_max ∝ 1/d."""
     d = np.array([0.5e-3, 1e-3, 1.5e-3])
-    o = explorer.design.evaluate_arrays(STAGE, 0.1e-6, d, 115e-6, 39, 340e3, 0.0)
+    o = explorer.physics.constraints.evaluate_arrays(STAGE, 0.1e-6, d, 115e-6, 39, 340e3, 0.0)
     np.testing.assert_allclose(o["x_max"] * d, o["x_max"][1] * d[1], rtol=1e-12)
 
 
@@ -57,13 +57,16 @@ def test_cmbr03_has_too_little_stroke_everywhere():
     """Fig. 5: CMBR03 has too little stroke for every d and A_r0 (fail-safe x0)."""
     import dataclasses
 
-    from explorer.sweep import sweep
+    from explorer.analysis.survey.grid_sweep import sweep
 
     study = explorer.load_study("studies/paper.toml")
 
-    ds = dataclasses.replace(study.design_space, benders=("CMBR03",),
-                             A_r0=explorer.study.Range(0.064e-6, 0.4e-6, 200),
-                             d=explorer.study.Range(0.2e-3, 3e-3, 300))
+    ds = dataclasses.replace(
+        study.design_space,
+        benders=("CMBR03",),
+        A_r0=explorer.inputs.study.Range(0.064e-6, 0.4e-6, 200),
+        d=explorer.inputs.study.Range(0.2e-3, 3e-3, 300),
+    )
     s = study.replace(design_space=ds)
     res = sweep(s)
     assert res.n_feasible == 0
@@ -83,5 +86,5 @@ def test_flow_force_exceeds_every_blocking_force_above_1p54mm():
 
 def test_meter_ratio_near_its_limit_at_half_a_millimetre():
     """Fig. 5: at d = 0.5 mm the nozzle-to-gap area ratio is about 1.15, near the limit of (33)."""
-    o = explorer.design.evaluate_arrays(STAGE, 0.1e-6, 0.5e-3, 115e-6, 39, 340e3, 0.0)
+    o = explorer.physics.constraints.evaluate_arrays(STAGE, 0.1e-6, 0.5e-3, 115e-6, 39, 340e3, 0.0)
     assert float(o["meter_ratio"]) == pytest.approx(1.15, abs=0.01)

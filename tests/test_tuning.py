@@ -1,6 +1,6 @@
 """Issue 11: each design's own controller, and the band the unknown parameters allow.
 
-The requirements are the study's defaults (explorer.study.requirements); a tuned controller's
+The requirements are the study's defaults (explorer.inputs.study.requirements); a tuned controller's
 verdict is re-checked here by simulating it again, not taken from the tuner's own score.
 """
 
@@ -12,18 +12,23 @@ import pandas as pd
 import pytest
 
 import explorer
+from explorer.analysis.control.bands import band_from_runs, sensitivity_system
+from explorer.analysis.control.tuning import (
+    TuningSpec,
+    scan_points,
+    score_metrics,
+    step_tests,
+    tighten,
+    tune_system,
+)
 from explorer.api import design_system
-from explorer.bands import sensitivity_system
+from explorer.core.errors import StudyError
+from explorer.inputs.study.requirements import Requirement, study_requirements
+from explorer.inputs.study.tests import resolve_tests
+from explorer.inputs.study.tuning import parse_tuning
+from explorer.physics.transient import StepTest, simulate
+from explorer.physics.unknowns import DEFAULT_UNKNOWNS
 from explorer.pipeline.tasks import bench_tests
-from explorer.study.requirements import study_requirements
-from explorer.study.tests import resolve_tests
-from explorer.transient import StepTest, simulate
-from explorer.tuning import TuningSpec, scan_points, score_metrics, step_tests, tighten, tune_system
-from explorer.bands import band_from_runs
-from explorer.study.requirements import Requirement
-from explorer.study.tuning import parse_tuning
-from explorer.errors import StudyError
-from explorer.unknowns import DEFAULT_UNKNOWNS
 
 PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"}
 
@@ -60,12 +65,12 @@ def paper_tuned(paper):
 
 def test_paper_design_tuned_meets_the_default_requirements_and_beats_the_fixed_gains(paper, paper_tuned):
     fixed, auto = paper_tuned.iloc[0], paper_tuned.iloc[1]
-    assert fixed["controller"] == "fixed" and fixed["K_p_V_per_mm"] == 9.0   # the paper's gains (Table 4)
+    assert fixed["controller"] == "fixed" and fixed["K_p_V_per_mm"] == 9.0  # the paper's gains (Table 4)
     verdicts, worst_auto = _step_verdicts(paper, paper_tuned.attrs["system"])
     assert verdicts and all(v == "met" for v in verdicts.values()), verdicts
     _, _, system = design_system(paper, PAPER_DESIGN)
     fixed_verdicts, worst_fixed = _step_verdicts(paper, system)
-    assert any(v != "met" for v in fixed_verdicts.values())   # the paper's gains miss some
+    assert any(v != "met" for v in fixed_verdicts.values())  # the paper's gains miss some
     # worst case over the steps and their repeats: the paper's virgin 0.3 mm step takes 10.9 ms
     assert worst_auto < worst_fixed
     assert auto["simulations"] <= 300
@@ -81,17 +86,19 @@ def test_paper_design_tuned_clear_of_the_overshoot_bound(paper, paper_tuned):
     assert all("fails" in m for m in res.margin_missed) and res.margin_met == (not res.margin_missed)
     system = paper_tuned.attrs["system"]
     tests = step_tests(bench_tests(resolve_tests(paper)))
-    for f in (1.0, 0.996, 1.004, 0.97, 1.03):       # the amplifier's K_D set to a few %
+    for f in (1.0, 0.996, 1.004, 0.97, 1.03):  # the amplifier's K_D set to a few %
         sys_f = system.with_(controller__K_D=system.controller.K_D * f)
         for _label, test in tests:
             over = simulate(sys_f, test).metrics["overshoot_pct"]
-            assert over <= (9.0 if f == 1.0 else 10.0), (f, _label, over)   # 10 % less the margin
+            assert over <= (9.0 if f == 1.0 else 10.0), (f, _label, over)  # 10 % less the margin
 
 
 def test_tuning_margin_tightens_each_bound_and_is_a_study_key():
-    reqs = (Requirement("overshoot_pct", "0.5mm", max=10.0), Requirement("steady_state_error_um", "0.5mm",
-                                                                            min=-10.0, max=10.0),
-            Requirement("rise_time_ms", None, min=2.0, max=7.0))
+    reqs = (
+        Requirement("overshoot_pct", "0.5mm", max=10.0),
+        Requirement("steady_state_error_um", "0.5mm", min=-10.0, max=10.0),
+        Requirement("rise_time_ms", None, min=2.0, max=7.0),
+    )
     t = tighten(reqs, 0.1)
     assert (t[0].max, t[1].min, t[1].max) == (9.0, -9.0, 9.0)
     assert t[2].min == pytest.approx(2.2) and t[2].max == pytest.approx(6.3)
@@ -106,9 +113,15 @@ def test_tuning_margin_tightens_each_bound_and_is_a_study_key():
 
 def _step(rise_last, rise_first, sse_first=-40.0):
     rise_worst = math.nan if math.isnan(rise_first) or math.isnan(rise_last) else max(rise_first, rise_last)
-    return {"rise_time_ms": rise_last, "rise_time_ms_first": rise_first, "rise_time_ms_worst": rise_worst,
-            "overshoot_pct": 0.0, "steady_state_error_um": -1.0, "steady_state_error_um_first": sse_first,
-            "steady_state_error_um_worst": sse_first}
+    return {
+        "rise_time_ms": rise_last,
+        "rise_time_ms_first": rise_first,
+        "rise_time_ms_worst": rise_worst,
+        "overshoot_pct": 0.0,
+        "steady_state_error_um": -1.0,
+        "steady_state_error_um_first": sse_first,
+        "steady_state_error_um_worst": sse_first,
+    }
 
 
 def test_a_set_point_never_reached_on_any_repeat_is_infeasible_whatever_the_last_repeat_says():
@@ -119,7 +132,9 @@ def test_a_set_point_never_reached_on_any_repeat_is_infeasible_whatever_the_last
     score, worst, missed = score_metrics({"0.3mm": _step(5.0, math.nan)}, tests, reqs)
     assert score >= 1000.0 and math.isnan(worst)
     # named by the repeat that misses: the plain name is the last repeat's, which is met
-    assert missed == ["rise_time_ms_first_at_0.3mm = NaN (set point never reached on the first, virgin repeat)"]
+    assert missed == [
+        "rise_time_ms_first_at_0.3mm = NaN (set point never reached on the first, virgin repeat)"
+    ]
     # never reaching never pays: worse than the slowest finite rise within the 20 ms hold
     slow = score_metrics({"0.3mm": _step(19.9, 19.9)}, tests, reqs)[0]
     assert slow >= 1000.0 and score > slow
@@ -130,7 +145,8 @@ def test_a_set_point_never_reached_on_any_repeat_is_infeasible_whatever_the_last
     # a middle repeat (first and last reach it) is named by the worst
     mid = dict(_step(5.0, 6.0), rise_time_ms_worst=math.nan)
     assert score_metrics({"0.3mm": mid}, tests, reqs)[2] == [
-        "rise_time_ms_worst_at_0.3mm = NaN (set point never reached on a middle repeat)"]
+        "rise_time_ms_worst_at_0.3mm = NaN (set point never reached on a middle repeat)"
+    ]
 
 
 def test_small_d_cmbr07_tuning_reaches_every_set_point_on_every_repeat_or_says_so(paper):
@@ -139,8 +155,12 @@ def test_small_d_cmbr07_tuning_reaches_every_set_point_on_every_repeat_or_says_s
     table = explorer.tune(paper, design)
     res = table.attrs["result"]
     assert res.n_simulations <= 300
-    unreached = [(lab, sfx) for lab, m in res.metrics.items() for sfx in ("", "_first", "_worst")
-                 if not math.isfinite(m.get("rise_time_ms" + sfx, math.nan))]
+    unreached = [
+        (lab, sfx)
+        for lab, m in res.metrics.items()
+        for sfx in ("", "_first", "_worst")
+        if not math.isfinite(m.get("rise_time_ms" + sfx, math.nan))
+    ]
     if res.feasible:
         assert not unreached and not res.missed
     for lab, sfx in unreached:
@@ -173,15 +193,17 @@ def test_tuning_is_deterministic_and_serial_equals_parallel(paper):
     b = tune_system(system, tests, study_requirements(paper), spec)
     with ProcessPoolExecutor(2) as pool:
         c = tune_system(system, tests, study_requirements(paper), spec, map_fn=pool.map)
-    assert a.gains == b.gains == c.gains          # bit for bit
+    assert a.gains == b.gains == c.gains  # bit for bit
     assert a.score == b.score == c.score
     assert a.n_simulations <= 24
-    assert not np.array_equal(scan_points(spec, a.start_gains),           # the seed is used
-                              scan_points(TuningSpec(scan=8, seed=8), a.start_gains))
+    assert not np.array_equal(
+        scan_points(spec, a.start_gains),  # the seed is used
+        scan_points(TuningSpec(scan=8, seed=8), a.start_gains),
+    )
 
 
 def test_paper_band_spans_the_filter_cliff_while_the_largest_opening_is_firm(paper):
-    _, _, system = design_system(paper, PAPER_DESIGN)   # the paper's gains, N unknown
+    _, _, system = design_system(paper, PAPER_DESIGN)  # the paper's gains, N unknown
     tests = [("0.3mm", StepTest(step=0.3e-3, repeats=1)), ("1mm", StepTest(step=1e-3, repeats=1))]
     res = sensitivity_system(system, tests)
     rise = res.band("0.3mm", "rise_time_ms")
@@ -230,20 +252,26 @@ def test_pipeline_tunes_each_design_and_reports_its_bands(tmp_path):
     # the confirmation ran the tuned controller: its gains are in the task's system and key
     tuned = [t for t in first.tasks if t.rank == row["rank"]][0].system.controller
     assert tuned.K_p * 1e-3 == row["K_p_V_per_mm"] and tuned.anti_windup == row["anti_windup"]
-    lo, nom, hi = row["rise_time_ms_at_0.5mm_min"], row["rise_time_ms_at_0.5mm"], row["rise_time_ms_at_0.5mm_max"]
+    lo, nom, hi = (
+        row["rise_time_ms_at_0.5mm_min"],
+        row["rise_time_ms_at_0.5mm"],
+        row["rise_time_ms_at_0.5mm_max"],
+    )
     assert lo <= nom <= hi
     assert row["robust_status"] in ("pass", "fail")
-    if row["robust_status"] == "fail":                  # robust = true: the band decides
+    if row["robust_status"] == "fail":  # robust = true: the band decides
         assert row["confirmed_status"] != "pass"
     table = pd.read_csv(tmp_path / "out" / "bands.csv")
     assert set(table.columns) >= {"rank", "test", "metric", "nominal", "min", "max", "driver"}
     again = explorer.run_pipeline(study, tmp_path / "out", backend="serial", report=False)
-    assert again.computed == 0                          # tuning and bands read back from the cache
+    assert again.computed == 0  # tuning and bands read back from the cache
     assert again.confirmed.iloc[0]["K_p_V_per_mm"] == row["K_p_V_per_mm"]
 
 
 def _band_records(values_by_point):
-    return {(i, "0.5mm"): {"success": True, "metrics": m, "X_envelope": None} for i, m in values_by_point.items()}
+    return {
+        (i, "0.5mm"): {"success": True, "metrics": m, "X_envelope": None} for i, m in values_by_point.items()
+    }
 
 
 def test_bands_name_no_driver_for_a_metric_that_does_not_move_and_never_is_nan():
@@ -254,36 +282,39 @@ def test_bands_name_no_driver_for_a_metric_that_does_not_move_and_never_is_nan()
         k = max(i, 0)
         # the paper design's seated null leakage: 0.029229-0.029230 L/min (relative 4e-5, but
         # 1e-6 L/min: the solver's digits, below the 1e-5 L/min floor)
-        pts[i] = {"q_null_lpm": 0.0292290 + 1.4e-7 * k,
-                  "q_null_total_lpm": 0.0584571 * (1 + 1e-8 * k),   # relative 1e-7
-                  "overshoot_pct": 0.0,
-                  "x_open_max_mm": 1e-8 * k,                        # below the 1e-6 mm (1 nm) floor
-                  "v_max_mps": 0.1 + 0.01 * k,                      # moves with the first unknown
-                  "settling_time_ms": math.nan if i == 3 else 10.0 + k,
-                  "rise_time_ms": math.nan}
-    res = band_from_runs(_band_records(pts), [("0.5mm", None)], unknowns, sample,
-                         {u.name: 0.0 for u in unknowns})
+        pts[i] = {
+            "q_null_lpm": 0.0292290 + 1.4e-7 * k,
+            "q_null_total_lpm": 0.0584571 * (1 + 1e-8 * k),  # relative 1e-7
+            "overshoot_pct": 0.0,
+            "x_open_max_mm": 1e-8 * k,  # below the 1e-6 mm (1 nm) floor
+            "v_max_mps": 0.1 + 0.01 * k,  # moves with the first unknown
+            "settling_time_ms": math.nan if i == 3 else 10.0 + k,
+            "rise_time_ms": math.nan,
+        }
+    res = band_from_runs(
+        _band_records(pts), [("0.5mm", None)], unknowns, sample, {u.name: 0.0 for u in unknowns}
+    )
     for metric in ("q_null_lpm", "q_null_total_lpm", "overshoot_pct", "x_open_max_mm"):
         b = res.band("0.5mm", metric)
         assert b.driver == "" and math.isnan(b.rho), b
     v = res.band("0.5mm", "v_max_mps")
     assert v.driver == unknowns[0].name and v.rho == pytest.approx(1.0)
     settle = res.band("0.5mm", "settling_time_ms")
-    assert settle.min == 10.0 and math.isnan(settle.max)      # open band: NaN, as the metric
+    assert settle.min == 10.0 and math.isnan(settle.max)  # open band: NaN, as the metric
     rise = res.band("0.5mm", "rise_time_ms")
     assert math.isnan(rise.min) and math.isnan(rise.max)
     assert not any(math.isinf(x) for b in res.bands for x in (b.min, b.max, b.nominal))
 
 
 def test_band_driver_rank_correlation_is_spearmans():
-    """explorer.bands.spearman_rho (a vectorised rank correlation for the thousands of bands of a
+    """explorer.analysis.control.bands.spearman_rho (a vectorised rank correlation for the thousands of bands of a
     run) equals scipy.stats.spearmanr, ties included."""
     from scipy.stats import spearmanr
 
-    from explorer.bands import spearman_rho
+    from explorer.analysis.control.bands import spearman_rho
 
     rng = np.random.default_rng(0)
     for _ in range(100):
         x = rng.random(17)
-        y = np.round(rng.random(17) * 5)          # ties, as a quantised metric has
+        y = np.round(rng.random(17) * 5)  # ties, as a quantised metric has
         assert abs(spearman_rho(x, y) - spearmanr(x, y).statistic) < 1e-12

@@ -1,4 +1,4 @@
-"""The unknowns of the full model (explorer.unknowns): ranges hold the model's defaults,
+"""The unknowns of the full model (explorer.physics.unknowns): ranges hold the model's defaults,
 apply/nominal are inverse, bad names are refused."""
 
 import dataclasses
@@ -6,17 +6,31 @@ import math
 
 import pytest
 
-from explorer.params import Oil
-from explorer.transient.params import Amplifier, Controller, Pilot
-from explorer.unknowns import DEFAULT_UNKNOWNS, Unknown, apply_unknowns, nominal_values, unknown_by_name
+from explorer.physics.params import Oil
+from explorer.physics.transient.model_params import Amplifier, Controller, Pilot
+from explorer.physics.unknowns import (
+    DEFAULT_UNKNOWNS,
+    Unknown,
+    apply_unknowns,
+    nominal_values,
+    unknown_by_name,
+)
 
 DEFAULTS = {"controller": Controller(), "pilot": Pilot(), "amplifier": Amplifier(), "oil": Oil()}
 
 
 def test_defaults_cover_the_issue_list_and_hold_the_model_defaults():
     names = {u.name for u in DEFAULT_UNKNOWNS}
-    assert names == {"filter_coefficient", "bw_dv", "bw_beta", "bw_delta", "xi", "omega_n", "bulk_modulus",
-                     "air_fraction"}
+    assert names == {
+        "filter_coefficient",
+        "bw_dv",
+        "bw_beta",
+        "bw_delta",
+        "xi",
+        "omega_n",
+        "bulk_modulus",
+        "air_fraction",
+    }
     for u in DEFAULT_UNKNOWNS:
         value = getattr(DEFAULTS[u.section], u.attribute)
         assert u.low <= value <= u.high, u.name

@@ -3,7 +3,7 @@
 
 A bare number more than a factor 10³ outside the plausible range of its quantity in that unit is
 refused with the unit it is read in (``--Ar0 2e-7``, SI typed by mistake, would be 2·10⁻⁷ mm²);
-a number with a unit is converted (and its dimension checked) by :func:`explorer.units.parse_quantity`.
+a number with a unit is converted (and its dimension checked) by :func:`explorer.core.units.parse_quantity`.
 The option's value is the quantity in SI.
 """
 
@@ -13,8 +13,8 @@ import argparse
 import re
 from dataclasses import dataclass
 
-from ..errors import UnitError
-from ..units import parse_quantity
+from explorer.core.errors import UnitError
+from explorer.core.units import parse_quantity
 
 __all__ = ["Quantity", "QUANTITY_OPTIONS", "quantity_type", "SLACK"]
 
@@ -30,9 +30,9 @@ class Quantity:
     range of a bare number [in ``unit``] (with the reason for it)."""
 
     what: str
-    unit: str            # unit of a bare number, as pint reads it ("mm^2")
-    si: str              # SI unit ("m^2")
-    low: float           # plausible range, in ``unit``
+    unit: str  # unit of a bare number, as pint reads it ("mm^2")
+    si: str  # SI unit ("m^2")
+    low: float  # plausible range, in ``unit``
     high: float
     zero_ok: bool = False
     reason: str = ""
@@ -46,13 +46,15 @@ class Quantity:
             if v == 0 and self.zero_ok:
                 return 0.0
             if not v > 0:
-                raise UnitError(f"{s}: {self.what} must be > 0" + (" (or 0)" if self.zero_ok else "")
-                                + f" [{self.unit}]")
+                raise UnitError(
+                    f"{s}: {self.what} must be > 0" + (" (or 0)" if self.zero_ok else "") + f" [{self.unit}]"
+                )
             if not self.low / SLACK <= v <= self.high * SLACK:
                 raise UnitError(
                     f"{s}: a bare number is read in {self.unit}, and {s} {self.unit} is not a "
                     f"plausible {self.what} (expected about {self.low:g}-{self.high:g} {self.unit}); "
-                    f"write the unit, e.g. {option} \"{self.example()}\"")
+                    f'write the unit, e.g. {option} "{self.example()}"'
+                )
             return parse_quantity(f"{s} {self.unit}", self.si, self.what)
         v = parse_quantity(s, self.si, self.what)
         if not (v > 0 or (self.zero_ok and v == 0)):
@@ -87,5 +89,5 @@ def quantity_type(option: str, quantity: Quantity | None = None):
         except UnitError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
 
-    convert.__name__ = f"quantity in {q.unit}"      # argparse names the type in its messages
+    convert.__name__ = f"quantity in {q.unit}"  # argparse names the type in its messages
     return convert

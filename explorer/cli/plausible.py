@@ -9,15 +9,21 @@ with the same factor :data:`explorer.cli.options.SLACK` either side, whatever th
 
 from __future__ import annotations
 
-from ..errors import UnitError
-from ..units import parse_quantity
-from .options import QUANTITY_OPTIONS, SLACK
+from explorer.cli.options import QUANTITY_OPTIONS, SLACK
+from explorer.core.errors import UnitError
+from explorer.core.units import parse_quantity
 
 __all__ = ["check_plausible", "OPTION_ATTRS"]
 
 #: option -> argparse attribute
-OPTION_ATTRS = {"--Ar0": "Ar0", "--d": "d", "--x0": "x0", "--step": "step", "--amplitude": "amplitude",
-                "--sine": "sine"}
+OPTION_ATTRS = {
+    "--Ar0": "Ar0",
+    "--d": "d",
+    "--x0": "x0",
+    "--step": "step",
+    "--amplitude": "amplitude",
+    "--sine": "sine",
+}
 
 
 def check_plausible(args, options=tuple(OPTION_ATTRS)) -> None:
@@ -30,5 +36,7 @@ def check_plausible(args, options=tuple(OPTION_ATTRS)) -> None:
             continue
         x = v / parse_quantity(f"1 {q.unit}", q.si)
         if not q.low / SLACK <= x <= q.high * SLACK:
-            raise UnitError(f"{opt} = {x:.3g} {q.unit} is not a plausible {q.what}: expected about "
-                            f"{q.low:g}-{q.high:g} {q.unit} (a factor {SLACK:g} beyond is accepted)")
+            raise UnitError(
+                f"{opt} = {x:.3g} {q.unit} is not a plausible {q.what}: expected about "
+                f"{q.low:g}-{q.high:g} {q.unit} (a factor {SLACK:g} beyond is accepted)"
+            )

@@ -5,7 +5,7 @@
     executors.py  where simulations run (serial, loky, dask) and the progress bar
     checks.py     the [requirements] checks of one confirmed design
     confirmation.py  the confirmation table and the final ranking
-    report.py     report.html of a run (explorer.plots.report)
+    report.py     report.html of a run (explorer.plots.report_page)
     run.py        run_pipeline: sweep, rank, confirm, optimise, write every output
 
 Every simulation is keyed by a content hash of all it depends on and stored the moment it
@@ -21,18 +21,39 @@ import importlib
 #: worker process unpickling ``explorer.pipeline.executors._run_one`` imports the executors and
 #: what they need, not the report, its plots and the optimiser (about 1 s of start-up per worker)
 _WHERE = {
-    "Execution": "explorer.study", "Requirement": "explorer.study", "Requirements": "explorer.study",
-    "SINE_METRICS": "explorer.study", "STEP_METRICS": "explorer.study", "TestsSpec": "explorer.study",
-    "parse_execution": "explorer.study", "parse_requirements": "explorer.study", "parse_tests": "explorer.study",
-    "resolved_study_json": "explorer.study",
-    "Cache": ".cache", "load_history": ".cache",
-    "design_status": ".checks", "design_verdicts": ".checks", "failed_requirements": ".checks",
-    "confirm": ".confirmation", "confirm_verdicts": ".confirmation", "final_ranking": ".confirmation",
-    "Progress": ".executors", "run_tasks": ".executors", "runs_in_process": ".executors",
-    "REPORT_POINTS": ".report", "REPORT_TRANSIENTS": ".report", "write_run_report": ".report",
-    "PipelineResult": ".run", "run_pipeline": ".run",
-    "OPTIMUM_RANK": ".tasks", "Task": ".tasks", "bench_tests": ".tasks", "build_tasks": ".tasks",
-    "code_version": ".tasks", "design_tasks": ".tasks", "task_key": ".tasks",
+    "Execution": "explorer.inputs.study",
+    "Requirement": "explorer.inputs.study",
+    "Requirements": "explorer.inputs.study",
+    "SINE_METRICS": "explorer.inputs.study",
+    "STEP_METRICS": "explorer.inputs.study",
+    "TestsSpec": "explorer.inputs.study",
+    "parse_execution": "explorer.inputs.study",
+    "parse_requirements": "explorer.inputs.study",
+    "parse_tests": "explorer.inputs.study",
+    "resolved_study_json": "explorer.inputs.study",
+    "Cache": ".cache",
+    "load_history": ".cache",
+    "design_status": ".checks",
+    "design_verdicts": ".checks",
+    "failed_requirements": ".checks",
+    "confirm": ".confirmation",
+    "confirm_verdicts": ".confirmation",
+    "final_ranking": ".confirmation",
+    "Progress": ".executors",
+    "run_tasks": ".executors",
+    "runs_in_process": ".executors",
+    "REPORT_POINTS": ".report.write",
+    "REPORT_TRANSIENTS": ".report.write",
+    "write_run_report": ".report.write",
+    "PipelineResult": ".run",
+    "run_pipeline": ".run",
+    "OPTIMUM_RANK": ".tasks",
+    "Task": ".tasks",
+    "bench_tests": ".tasks",
+    "build_tasks": ".tasks",
+    "code_version": ".tasks",
+    "design_tasks": ".tasks",
+    "task_key": ".tasks",
 }
 
 __all__ = sorted(_WHERE)

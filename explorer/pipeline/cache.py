@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..io import write_bytes_atomic, write_text_atomic
+from explorer.core.io import write_bytes_atomic, write_text_atomic
 
 __all__ = ["Cache", "load_history"]
 
@@ -21,6 +21,7 @@ def load_history(path):
     with np.load(path, allow_pickle=False) as data:
         return pd.DataFrame({name: data[name] for name in data.files})
 
+
 class Cache:
     """On-disk results: ``cache/<key>.json`` (metrics) and ``histories/<key>.npz`` (time history,
     read with :func:`load_history`)."""
@@ -29,7 +30,7 @@ class Cache:
         self.dir = Path(out_dir) / "cache"
         self.hist = Path(out_dir) / "histories"
         # temporary files of a run that was killed mid-write are never read; they are removed
-        # by the run that holds the directory's lock (explorer.outdir.OutputLock), not here: a
+        # by the run that holds the directory's lock (explorer.core.outdir.OutputLock), not here: a
         # second run's Cache must not delete the first run's half-written files
         self.puts = 0  # records written by this object: the simulations this run computed
 

@@ -8,7 +8,7 @@ simulation failed.
 
 from __future__ import annotations
 
-from ..study.requirements import FAILED, MET, NOT_REACHED
+from explorer.inputs.study.requirements import FAILED, MET, NOT_REACHED
 
 __all__ = ["design_verdicts", "design_status", "failed_requirements", "STATUS_ORDER"]
 
@@ -31,9 +31,19 @@ def design_verdicts(metrics: dict, success: dict, requirements) -> list[dict]:
             verdict, detail = NOT_REACHED, "simulation failed"
         else:
             verdict, detail = r.verdict(value)
-        out.append({"requirement": r.name, "metric": r.metric, "test": r.test, "value": value,
-                    "bound": r.bound(), "verdict": verdict, "detail": detail, "origin": r.origin,
-                    "reason": r.reason})
+        out.append(
+            {
+                "requirement": r.name,
+                "metric": r.metric,
+                "test": r.test,
+                "value": value,
+                "bound": r.bound(),
+                "verdict": verdict,
+                "detail": detail,
+                "origin": r.origin,
+                "reason": r.reason,
+            }
+        )
     return out
 
 

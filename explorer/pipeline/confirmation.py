@@ -13,15 +13,27 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .checks import STATUS_ORDER, design_status, design_verdicts, failed_requirements
-from .robust import REFERENCE_SOURCE
-from .tasks import OPTIMUM_RANK, Task
+from explorer.pipeline.checks import STATUS_ORDER, design_status, design_verdicts, failed_requirements
+from explorer.pipeline.robust_stage import REFERENCE_SOURCE
+from explorer.pipeline.tasks import OPTIMUM_RANK, Task
 
 __all__ = ["confirm", "confirm_verdicts", "final_ranking", "design_source", "VERDICT_COLUMNS"]
 
 #: columns of requirements.csv (one row per confirmed design, requirement and test)
-VERDICT_COLUMNS = ["rank", "source", "bender", "requirement", "metric", "test", "value", "bound", "verdict",
-                   "detail", "origin", "reason"]
+VERDICT_COLUMNS = [
+    "rank",
+    "source",
+    "bender",
+    "requirement",
+    "metric",
+    "test",
+    "value",
+    "bound",
+    "verdict",
+    "detail",
+    "origin",
+    "reason",
+]
 
 
 def _by_rank(tasks: list[Task]) -> dict[int, list[Task]]:
@@ -65,8 +77,14 @@ def _design_verdicts(results: dict, ts: list[Task], requirements) -> list[dict]:
     return design_verdicts(metrics, success, requirements)
 
 
-def confirm(ranked, results: dict, tasks: list[Task], requirements=(), optimum: dict | None = None,
-            thresholds: dict | None = None):
+def confirm(
+    ranked,
+    results: dict,
+    tasks: list[Task],
+    requirements=(),
+    optimum: dict | None = None,
+    thresholds: dict | None = None,
+):
     """One row per confirmed design: the simplified columns and the transient metrics side by side
     (``<metric>_at_<test>``, the step metrics those of the last repeat, ``<metric>_first_at_<test>``
     the virgin step's, ``<metric>_worst_at_<test>`` the worst repeat's), success, failures, the
@@ -74,7 +92,7 @@ def confirm(ranked, results: dict, tasks: list[Task], requirements=(), optimum: 
     ``confirmed_status``, ``requirements_pass``, ``n_requirements``, ``n_met``,
     ``requirements_met``, ``failed_requirements`` (each failure with its value or what its NaN
     means) and ``failed_metrics`` (the metrics failed, each once). ``requirements``: the requirements in force, one per (metric, test)
-    (:func:`explorer.study.requirements.study_requirements`). ``optimum`` (the optimiser's record)
+    (:func:`explorer.inputs.study.requirements.study_requirements`). ``optimum`` (the optimiser's record)
     is the design of the tasks of rank :data:`OPTIMUM_RANK`."""
     rows = []
     for rank, ts in _by_rank(tasks).items():
@@ -83,11 +101,20 @@ def confirm(ranked, results: dict, tasks: list[Task], requirements=(), optimum: 
             base = {**optimum, "pareto_rank": 1}
         else:
             base = ranked[ranked["rank"] == rank].iloc[0].to_dict()
-        row = {"rank": rank, "source": source, "bender": base["bender"], "A_r0_mm2": base["A_r0_mm2"],
-               "d_mm": base["d_mm"], "x0_mm": base["x0_mm"], "x_max_mm": base["x_max_mm"],
-               "qvr_max_lpm": base["qvr_max_lpm"], "stroke_margin_um": base["stroke_margin_um"],
-               "force_margin_N": base["force_margin_N"], "q_null_lpm": base["q_null_lpm"],
-               "pareto_rank": base["pareto_rank"]}
+        row = {
+            "rank": rank,
+            "source": source,
+            "bender": base["bender"],
+            "A_r0_mm2": base["A_r0_mm2"],
+            "d_mm": base["d_mm"],
+            "x0_mm": base["x0_mm"],
+            "x_max_mm": base["x_max_mm"],
+            "qvr_max_lpm": base["qvr_max_lpm"],
+            "stroke_margin_um": base["stroke_margin_um"],
+            "force_margin_N": base["force_margin_N"],
+            "q_null_lpm": base["q_null_lpm"],
+            "pareto_rank": base["pareto_rank"],
+        }
         failures, ok = [], True
         for t in ts:
             rec = _record(results, t)
@@ -100,8 +127,9 @@ def confirm(ranked, results: dict, tasks: list[Task], requirements=(), optimum: 
                 failures.append(f"{t.label}: {rec.get('message', '')}")
         if thresholds is not None:
             th = thresholds.get(rank) or {}
-            row["threshold_um"], row["threshold_lower_um"] = bracket_rounded(th.get("threshold_um", np.nan),
-                                                                             th.get("threshold_lower_um", np.nan))
+            row["threshold_um"], row["threshold_lower_um"] = bracket_rounded(
+                th.get("threshold_um", np.nan), th.get("threshold_lower_um", np.nan)
+            )
         row["success"] = ok
         row["failures"] = "; ".join(failures)
         verdicts = _design_verdicts(results, ts, requirements)
@@ -113,7 +141,9 @@ def confirm(ranked, results: dict, tasks: list[Task], requirements=(), optimum: 
         row["requirements_met"] = "; ".join(v["requirement"] for v in verdicts if v["verdict"] == "met")
         row["failed_requirements"] = "; ".join(failed_requirements(verdicts))
         # the metrics failed, each once (a console-width summary of failed_requirements)
-        row["failed_metrics"] = " ".join(dict.fromkeys(v["metric"] for v in verdicts if v["verdict"] != "met"))
+        row["failed_metrics"] = " ".join(
+            dict.fromkeys(v["metric"] for v in verdicts if v["verdict"] != "met")
+        )
         rows.append(row)
     table = pd.DataFrame(rows)
     if len(table):
@@ -125,14 +155,17 @@ def confirm(ranked, results: dict, tasks: list[Task], requirements=(), optimum: 
     return table
 
 
-def confirm_verdicts(ranked, results: dict, tasks: list[Task], requirements=(),
-                     optimum: dict | None = None) -> pd.DataFrame:
+def confirm_verdicts(
+    ranked, results: dict, tasks: list[Task], requirements=(), optimum: dict | None = None
+) -> pd.DataFrame:
     """``requirements.csv``: one row per confirmed design, requirement and test (columns
     :data:`VERDICT_COLUMNS`), in the order of the requirements in force."""
     rows = []
     for rank, ts in _by_rank(tasks).items():
         source = design_source(rank, optimum)
-        bender = optimum["bender"] if source == "optimiser" else ranked[ranked["rank"] == rank].iloc[0]["bender"]
+        bender = (
+            optimum["bender"] if source == "optimiser" else ranked[ranked["rank"] == rank].iloc[0]["bender"]
+        )
         for v in _design_verdicts(results, ts, requirements):
             rows.append({"rank": rank, "source": source, "bender": bender, **v})
     return pd.DataFrame(rows, columns=VERDICT_COLUMNS)

@@ -16,16 +16,25 @@ import numpy as np
 from filelock import FileLock
 from joblib import Parallel, delayed, parallel_config
 
-from .._workers import loky_kwargs  # every loky pool: workers exit when the run dies
-from ..bands import run_record
-from ..errors import ExplorerError, StudyError
-from ..io import write_bytes_atomic
-from ..transient import StepTest, simulate
-from ..transient.paper import paper_system
-from .cache import Cache
-from .tasks import Task, simulate_task
+from explorer.analysis.control.bands import run_record
+from explorer.core.errors import ExplorerError, StudyError
+from explorer.core.io import write_bytes_atomic
+from explorer.core.workers import loky_kwargs  # every loky pool: workers exit when the run dies
+from explorer.physics.transient import StepTest, simulate
+from explorer.physics.transient.paper import paper_system
+from explorer.pipeline.cache import Cache
+from explorer.pipeline.tasks import Task, simulate_task
 
-__all__ = ["run_tasks", "runs_in_process", "Progress", "prewarm", "band_one", "Background", "STOP_CHUNK", "stoppable_batches"]
+__all__ = [
+    "run_tasks",
+    "runs_in_process",
+    "Progress",
+    "prewarm",
+    "band_one",
+    "Background",
+    "STOP_CHUNK",
+    "stoppable_batches",
+]
 
 
 def _run_one(task: Task, hist_dir: Path | None = None):
@@ -38,15 +47,23 @@ def _run_one(task: Task, hist_dir: Path | None = None):
         rec["history_file"] = f"histories/{task.key}.npz"
     return task.key, rec
 
+
 def band_one(system, test) -> dict:
-    """One run of a band (:func:`explorer.bands.run_record`) as a JSON-ready record, where it is
+    """One run of a band (:func:`explorer.analysis.control.bands.run_record`) as a JSON-ready record, where it is
     scheduled (here, so that a worker imports the executors and the model, not the tuning)."""
     rec = run_record(system, test)
     env = rec.pop("X_envelope")
-    rec["metrics"] = {k: (float(v) if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
-                          else v) for k, v in rec["metrics"].items()}
+    rec["metrics"] = {
+        k: (
+            float(v)
+            if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
+            else v
+        )
+        for k, v in rec["metrics"].items()
+    }
     rec["envelope"] = None if env is None else [env[0].tolist(), env[1].tolist()]
     return rec
+
 
 class Progress:
     """A progress bar on a terminal (stderr), silent in CI or when piped."""
@@ -63,8 +80,9 @@ class Progress:
             width = 30
             fill = int(width * self.done / self.total)
             el = time.perf_counter() - self.t0
-            sys.stderr.write(f"\rsimulations [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} "
-                             f"{el:.1f} s")
+            sys.stderr.write(
+                f"\rsimulations [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} {el:.1f} s"
+            )
             sys.stderr.flush()
 
     def close(self) -> None:
@@ -72,9 +90,18 @@ class Progress:
             sys.stderr.write("\n")
             sys.stderr.flush()
 
-def run_tasks(tasks: list[Task], cache: Cache, *, backend: str = "loky", jobs: int = 2,
-              scheduler: str | None = None, progress: bool | None = None, min_parallel: int = 0,
-              stop: threading.Event | None = None) -> dict:
+
+def run_tasks(
+    tasks: list[Task],
+    cache: Cache,
+    *,
+    backend: str = "loky",
+    jobs: int = 2,
+    scheduler: str | None = None,
+    progress: bool | None = None,
+    min_parallel: int = 0,
+    stop: threading.Event | None = None,
+) -> dict:
     """Run the tasks not in the cache, storing each result as it arrives; return key -> record.
 
     backend: "serial" (in this process), "loky" (joblib's process pool, ``jobs`` workers) or
@@ -110,9 +137,10 @@ def run_tasks(tasks: list[Task], cache: Cache, *, backend: str = "loky", jobs: i
                     break
                 store(*_run_one(t, cache.hist))
         elif backend == "loky":
-            for part in stoppable_batches(todo, stop):   # each result is stored as it arrives
+            for part in stoppable_batches(todo, stop):  # each result is stored as it arrives
                 gen = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered", **loky_kwargs())(
-                    delayed(_run_one)(t, cache.hist) for t in part)
+                    delayed(_run_one)(t, cache.hist) for t in part
+                )
                 for key, rec in gen:
                     store(key, rec)
         elif backend == "dask":
@@ -124,13 +152,18 @@ def run_tasks(tasks: list[Task], cache: Cache, *, backend: str = "loky", jobs: i
         bar.close()
     return results
 
+
 def runs_in_process(backend: str, jobs: int, n_todo: int, min_parallel: int) -> bool:
     """Whether ``n_todo`` simulations run in this process: the serial backend, one job, or fewer
     than ``min_parallel`` of them under loky (starting workers would cost more)."""
     return backend == "serial" or (backend == "loky" and (jobs < 2 or n_todo < min_parallel))
 
+
 def _run_dask(todo, store, jobs, scheduler, hist_dir):
-    from dask.distributed import Client, LocalCluster  # deferred: dask is heavy and only this backend needs it
+    from dask.distributed import (  # deferred: dask is heavy and only this backend needs it
+        Client,
+        LocalCluster,
+    )
 
     cluster = None
     if scheduler:
@@ -144,13 +177,15 @@ def _run_dask(todo, store, jobs, scheduler, hist_dir):
     try:
         with parallel_config(backend="dask"):
             gen = Parallel(n_jobs=-1, return_as="generator_unordered")(
-                delayed(_run_one)(t, hist_dir) for t in todo)
+                delayed(_run_one)(t, hist_dir) for t in todo
+            )
             for key, rec in gen:
                 store(key, rec)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
 
 def _warm_worker() -> int:
     """Import the full model and load its compiled code (numba's cache) in a worker.
@@ -164,7 +199,7 @@ def _warm_worker() -> int:
         os.makedirs(folder, exist_ok=True)
         lock = FileLock(os.path.join(folder, "explorer-warm.lock"), timeout=120)
         lock.acquire()
-    except OSError:   # no lock to be had: compile unlocked (warming is an optimisation only)
+    except OSError:  # no lock to be had: compile unlocked (warming is an optimisation only)
         lock = None
     try:
         simulate(paper_system(), StepTest(step=1e-4, hold_time=1e-4, zero_time=1e-4))
@@ -173,21 +208,25 @@ def _warm_worker() -> int:
             lock.release()
     return os.getpid()
 
+
 def prewarm(backend: str, jobs: int):
     """Start joblib's loky workers in a thread while the sweep runs here: the pool outlives the
     call and the simulations reuse it, so spawning and imports overlap the sweep."""
     if backend != "loky" or jobs < 2:
         return None
+
     def target():
         try:
             Parallel(n_jobs=jobs, backend="loky", batch_size=1, **loky_kwargs())(
-                delayed(_warm_worker)() for _ in range(jobs))
+                delayed(_warm_worker)() for _ in range(jobs)
+            )
         except Exception:  # warming is an optimisation only; the real run reports real errors
             pass
 
     thread = threading.Thread(target=target, name="explorer-prewarm", daemon=True)
     thread.start()
     return thread
+
 
 #: simulations per joblib batch of work that a stop event can end (Ctrl-C): the batch in flight
 #: ends normally (a second or two of the pool's time), the next one is not started; aborting
@@ -202,7 +241,7 @@ def stoppable_batches(items: list, stop: threading.Event | None):
     for i in range(0, len(items), step):
         if stop is not None and stop.is_set():
             return
-        yield items[i:i + step]
+        yield items[i : i + step]
 
 
 class Background:
@@ -228,7 +267,7 @@ class Background:
     def _run(self):
         try:
             for i, call in enumerate(self._calls):
-                if i == 1 and self.stop.is_set():   # cancelled after the first call
+                if i == 1 and self.stop.is_set():  # cancelled after the first call
                     self._box[1] = {}
                     return
                 try:
@@ -243,7 +282,7 @@ class Background:
             self._first_done.set()
             self._done.set()
 
-    def start(self) -> "Background":
+    def start(self) -> Background:
         self._thread.start()
         return self
 

@@ -1,9 +1,9 @@
 """The optimiser's result and the report, cached by content hash like the simulations: a rerun with
-nothing changed reads them back instead of recomputing them (issue 15).
+nothing changed reads them back instead of recomputing them.
 
 * The optimiser's result is a function of the study (its content hash: every value and the
   benders' data) and of the code: its key is the hash of both, and the result is kept as
-  ``cache/memo/optimise-<key>.pkl`` (a pickle of the :class:`explorer.optimise.OptimiseResult`,
+  ``cache/memo/optimise-<key>.pkl`` (a pickle of the :class:`explorer.analysis.optimise.OptimiseResult`,
   written atomically). Unpickling runs code, and an output directory may come from anywhere (a
   colleague's results, an archive): the file is signed with an HMAC-SHA256 under a key private to
   this user (``~/.cache/explorer/memo.key``, mode 0600, made on first use) and is loaded only when
@@ -31,8 +31,8 @@ import secrets
 from functools import lru_cache
 from pathlib import Path
 
-from .._version import __version__
-from ..io import write_bytes_atomic, write_text_atomic
+from explorer.core.io import write_bytes_atomic, write_text_atomic
+from explorer.core.version import __version__
 
 __all__ = ["package_code_hash", "cached_optimise", "cached_report", "optimise_key", "report_key", "MEMO_DIR"]
 
@@ -79,12 +79,23 @@ def package_code_hash() -> str:
     return h.hexdigest()
 
 
-#: sections of a study the optimiser never reads (explorer/optimise/ reads the stage, the design
+#: sections of a study the optimiser never reads (explorer/analysis/optimise/ reads the stage, the design
 #: space, the catalog, [constraints], [optimise] and, for its warnings, the requirements in force
 #: with the tests they name): a change to one of these alone reads its result back. A section
 #: not listed here (a new one) is part of the key, so the memo errs towards recomputing.
-OPTIMISER_IGNORES = ("study", "ranking", "amplifier", "controller", "solver", "execution", "tolerances",
-                     "reference_designs", "tuning", "unknowns", "datasheet")
+OPTIMISER_IGNORES = (
+    "study",
+    "ranking",
+    "amplifier",
+    "controller",
+    "solver",
+    "execution",
+    "tolerances",
+    "reference_designs",
+    "tuning",
+    "unknowns",
+    "datasheet",
+)
 
 
 def optimise_key(study, objective=None) -> str:
@@ -92,8 +103,17 @@ def optimise_key(study, objective=None) -> str:
     :data:`OPTIMISER_IGNORES`), the benders' data, the code and the objective."""
     resolved = {k: v for k, v in study.resolved().items() if k not in OPTIMISER_IGNORES}
     benders = [[b.name, b.L_max, b.F_b_max, b.k_rb] for b in study.catalog]
-    text = json.dumps({"what": "optimise", "study": resolved, "benders": benders, "code": package_code_hash(),
-                       "objective": objective}, sort_keys=True, default=repr)
+    text = json.dumps(
+        {
+            "what": "optimise",
+            "study": resolved,
+            "benders": benders,
+            "code": package_code_hash(),
+            "objective": objective,
+        },
+        sort_keys=True,
+        default=repr,
+    )
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -107,9 +127,9 @@ def cached_optimise(study, cache_dir, optimise, objective=None):
         mac, data = blob[:32], blob[32:]
         if len(blob) > 32 and hmac.compare_digest(mac, _sign(key, data)):
             try:
-                return pickle.loads(data)   # signed by this user's key: written by this tool, not planted
+                return pickle.loads(data)  # signed by this user's key: written by this tool, not planted
             except (pickle.UnpicklingError, AttributeError, ImportError, EOFError, TypeError, ValueError):
-                pass                        # written by another version of a library: recompute
+                pass  # written by another version of a library: recompute
     res = optimise(study) if objective is None else optimise(study, objective=objective)
     if key is not None:
         data = pickle.dumps(res, protocol=pickle.HIGHEST_PROTOCOL)
@@ -128,8 +148,11 @@ def _sha256_file(path: Path) -> str:
 def report_key(res) -> str:
     """Cache key of a run's report: the study, the code and every output file written before it
     (name and content)."""
-    h = hashlib.sha256(json.dumps({"what": "report", "study": res.study.content_hash(),
-                                   "code": package_code_hash()}, sort_keys=True).encode())
+    h = hashlib.sha256(
+        json.dumps(
+            {"what": "report", "study": res.study.content_hash(), "code": package_code_hash()}, sort_keys=True
+        ).encode()
+    )
     for name, path in sorted((res.files or {}).items(), key=lambda kv: str(kv[0])):
         p = Path(path)
         if name == "report" or not p.is_file():

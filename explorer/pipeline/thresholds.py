@@ -1,6 +1,6 @@
 """The threshold (dead band) of each confirmed design: the smallest step its position loop
 resolves within the hold of the step tests, by the bisection of
-:func:`explorer.transient.resolution.threshold` (about 9 short runs a design), cached like the
+:func:`explorer.physics.transient.resolution.threshold` (about 9 short runs a design), cached like the
 simulations (``cache/thresholds/<key>.json``, a content-hash key of the design, the bisection's
 settings and the model's code).
 """
@@ -12,9 +12,9 @@ import math
 import time
 from dataclasses import dataclass
 
-from ..io import write_text_atomic
-from ..transient.resolution import threshold
-from .tasks import task_key
+from explorer.core.io import write_text_atomic
+from explorer.physics.transient.resolution import threshold
+from explorer.pipeline.tasks import task_key
 
 __all__ = ["ThresholdRun", "design_thresholds"]
 
@@ -24,7 +24,7 @@ class ThresholdRun:
     """What a threshold depends on beyond the design: the time allowed [s] (the study's hold) and
     the fraction of the step the spool must reach (0.5: it has responded, the sense of ISO 10770-1's
     threshold, "the smallest change of input that produces a change of output"; the default of
-    :func:`explorer.transient.resolution.threshold`)."""
+    :func:`explorer.physics.transient.resolution.threshold`)."""
 
     within: float = 20e-3
     fraction: float = 0.5
@@ -50,13 +50,20 @@ def design_thresholds(tasks, cache, version: str, within: float) -> dict:
         if rec is None:
             t0 = time.perf_counter()
             try:
-                rec = {"success": True, "message": "", "metrics": threshold(t.system, within=within,
-                                                                             fraction=spec.fraction)}
+                rec = {
+                    "success": True,
+                    "message": "",
+                    "metrics": threshold(t.system, within=within, fraction=spec.fraction),
+                }
             except Exception as exc:  # a failed run is data, as for the simulations
-                rec = {"success": False, "message": f"{type(exc).__name__}: {exc}",
-                       "metrics": {"threshold_um": math.nan}}
-            rec.update(wall_s=time.perf_counter() - t0, rank=t.rank, test="threshold",
-                       design=t.system.bender.name)
+                rec = {
+                    "success": False,
+                    "message": f"{type(exc).__name__}: {exc}",
+                    "metrics": {"threshold_um": math.nan},
+                }
+            rec.update(
+                wall_s=time.perf_counter() - t0, rank=t.rank, test="threshold", design=t.system.bender.name
+            )
             path.parent.mkdir(parents=True, exist_ok=True)
             write_text_atomic(path, json.dumps(rec, indent=1, default=str, allow_nan=True))
         out[t.rank] = rec.get("metrics", {})

@@ -7,13 +7,23 @@ import base64
 
 import numpy as np
 
-from ..units import DISPLAY_LABEL, NOMENCLATURE
+from explorer.core.units import DISPLAY_LABEL, NOMENCLATURE
 
 __all__ = ["BENDER_PALETTE", "bender_colors", "label", "unit", "hover_line", "base_layout", "typed_array"]
 
 #: qualitative palette (plotly's D3), one colour per bender in catalog order
-BENDER_PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
-                  "#7f7f7f", "#bcbd22", "#17becf")
+BENDER_PALETTE = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+)
 
 #: plotly's default figure config for every figure the explorer writes
 FIGURE_CONFIG = {"displaylogo": False, "responsive": True}
@@ -42,9 +52,14 @@ def hover_line(symbol: str, ref: str, name: str, fmt: str = ".4g") -> str:
 
 def base_layout(title: str, x_name: str | None = None, y_name: str | None = None, **kw) -> dict:
     """Common layout: white template, title, axis labels from the nomenclature, unified legend."""
-    layout = dict(template="plotly_white", title={"text": title, "x": 0.01, "xanchor": "left"},
-                  hovermode="closest", legend={"orientation": "v"},
-                  margin={"l": 70, "r": 30, "t": 70, "b": 60}, height=480)
+    layout = dict(
+        template="plotly_white",
+        title={"text": title, "x": 0.01, "xanchor": "left"},
+        hovermode="closest",
+        legend={"orientation": "v"},
+        margin={"l": 70, "r": 30, "t": 70, "b": 60},
+        height=480,
+    )
     if x_name:
         layout["xaxis"] = {"title": {"text": label(x_name)}}
     if y_name:

@@ -13,15 +13,15 @@ benders' limits drawn across them:
 * :func:`pressure_map` — pilot pressures p_l, p_r vs A_r0, eqs (28), (27).
 
 :func:`feasibility_map` evaluates the constraints (31)–(34) with
-:func:`explorer.design.evaluate_arrays` on the study's (A_r0, d) grid, one bender and one x0 rule at
+:func:`explorer.physics.constraints.evaluate_arrays` on the study's (A_r0, d) grid, one bender and one x0 rule at
 a time (a dropdown), colours the feasible region by stroke margin or by (q_v,r)max (buttons), and
 shows on hover, for each infeasible point, every constraint's margin g (``g <= 0`` is feasible,
 so a positive g is a violation) and the stroke shortfall. The hover comes from each cell's
 ``customdata`` and one ``hovertemplate`` a trace, and the arrays are float32, so the map weighs
 about 0.3 MB for the paper's six benders.
 
-All values are computed in SI and converted for display with :data:`explorer.units.DISPLAY_FACTOR`
-only; axis labels come from :data:`explorer.units.NOMENCLATURE`.
+All values are computed in SI and converted for display with :data:`explorer.core.units.DISPLAY_FACTOR`
+only; axis labels come from :data:`explorer.core.units.NOMENCLATURE`.
 
 References
 ----------
@@ -33,12 +33,22 @@ from __future__ import annotations
 import numpy as np
 import plotly.graph_objects as go
 
-from ..design import BIT, CONSTRAINTS, evaluate_arrays
-from ..units import DISPLAY_FACTOR, to_display
-from ._style import base_layout, bender_colors, hover_line, typed_array, unit
+from explorer.core.units import DISPLAY_FACTOR, to_display
+from explorer.physics.constraints import BIT, CONSTRAINTS, evaluate_arrays
+from explorer.plots._style import base_layout, bender_colors, hover_line, typed_array, unit
 
-__all__ = ["x_max_map", "meter_ratio_map", "flow_force_map", "qvr_max_map", "pressure_map",
-           "paper_maps", "feasibility_map", "default_d_values", "default_A_r0_values", "X0_RULES"]
+__all__ = [
+    "x_max_map",
+    "meter_ratio_map",
+    "flow_force_map",
+    "qvr_max_map",
+    "pressure_map",
+    "paper_maps",
+    "feasibility_map",
+    "default_d_values",
+    "default_A_r0_values",
+    "X0_RULES",
+]
 
 #: x0 rules the feasibility map offers: eq (34) and the smallest x0 that meets eq (32)
 X0_RULES = ("fail-safe", "minimum")
@@ -67,6 +77,7 @@ _N_CURVE = 400  # points per curve of the paper maps
 
 
 # ---- axes ---------------------------------------------------------------------------------
+
 
 def _nice(values) -> np.ndarray:
     """Values rounded to 2 significant digits, unique, in order."""
@@ -117,8 +128,10 @@ def _model(stage, A_r0, d) -> dict:
 
 def _grey_ramp(n: int) -> list:
     """``n`` line colours from black to mid grey-blue (curves; benders' limits take the palette)."""
-    return [f"rgb({int(20 + 150 * t)},{int(30 + 140 * t)},{int(60 + 130 * t)})"
-            for t in (np.linspace(0.0, 1.0, n) if n > 1 else [0.0])]
+    return [
+        f"rgb({int(20 + 150 * t)},{int(30 + 140 * t)},{int(60 + 130 * t)})"
+        for t in (np.linspace(0.0, 1.0, n) if n > 1 else [0.0])
+    ]
 
 
 def _fmt(name: str, si_value: float) -> str:
@@ -129,12 +142,18 @@ def _limit_trace(x_range, y_si, name_q, bender, color, what) -> go.Scatter:
     """A dashed horizontal limit line across ``x_range`` (display units) at SI value ``y_si``."""
     y = float(to_display(name_q, y_si))
     return go.Scatter(
-        x=list(x_range), y=[y, y], mode="lines", name=f"{bender} {what} = {y:.4g} {unit(name_q)}",
-        line={"dash": "dash", "color": color, "width": 1.5}, legendgroup="limits",
-        hovertemplate=f"{bender}: {what} = {y:.4g} {unit(name_q)}<extra></extra>")
+        x=list(x_range),
+        y=[y, y],
+        mode="lines",
+        name=f"{bender} {what} = {y:.4g} {unit(name_q)}",
+        line={"dash": "dash", "color": color, "width": 1.5},
+        legendgroup="limits",
+        hovertemplate=f"{bender}: {what} = {y:.4g} {unit(name_q)}<extra></extra>",
+    )
 
 
 # ---- the paper's maps ------------------------------------------------------------------------
+
 
 def x_max_map(study, *, d=None, A_r0=None, x0_rule: str | None = None) -> go.Figure:
     """x_max vs A_r0 for several d, eq (29), against the stroke each bender leaves for it.
@@ -146,7 +165,7 @@ def x_max_map(study, *, d=None, A_r0=None, x0_rule: str | None = None) -> go.Fig
 
     Parameters
     ----------
-    study : explorer.study.Study
+    study : explorer.inputs.study.Study
     d : nozzle diameters of the curves [m]; default :func:`default_d_values`
     A_r0 : the A_r0 axis [m^2]; default a fine grid over the study's range
     x0_rule : "fail-safe" (eq (34)) or "minimum" (eq (32)); default the study's rule, else
@@ -165,11 +184,20 @@ def x_max_map(study, *, d=None, A_r0=None, x0_rule: str | None = None) -> go.Fig
         y = to_display("x_max", out["x_max"][j])
         if np.isfinite(y).any():
             finite_min.append(np.nanmin(y))
-        fig.add_trace(go.Scatter(
-            x=xa, y=y, mode="lines", name=f"d = {_fmt('d', dj)}", legendgroup="curves",
-            line={"width": 2.2, "color": ramp[j]},
-            hovertemplate=hover_line("A_r0", "x", "A_r0") + "<br>" + hover_line("x_max", "y", "x_max")
-            + f"<br>d = {_fmt('d', dj)}<extra></extra>"))
+        fig.add_trace(
+            go.Scatter(
+                x=xa,
+                y=y,
+                mode="lines",
+                name=f"d = {_fmt('d', dj)}",
+                legendgroup="curves",
+                line={"width": 2.2, "color": ramp[j]},
+                hovertemplate=hover_line("A_r0", "x", "A_r0")
+                + "<br>"
+                + hover_line("x_max", "y", "x_max")
+                + f"<br>d = {_fmt('d', dj)}<extra></extra>",
+            )
+        )
     colors = bender_colors(study.catalog.names)
     benders = list(study.benders)
     dashes = ("dash", "dot", "dashdot", "longdash", "longdashdot")
@@ -180,17 +208,29 @@ def x_max_map(study, *, d=None, A_r0=None, x0_rule: str | None = None) -> go.Fig
         for j, dj in enumerate(D):
             lim = float(to_display("x_max", b.L_max - x0[j]))
             limits.append(lim)
-            fig.add_trace(go.Scatter(
-                x=x_ends, y=[lim, lim], mode="lines", legendgroup=b.name, showlegend=j == 0,
-                name=f"{b.name}: L_max − x0 ({rule}) at each d",
-                meta={"role": "limit", "bender": b.name, "d_mm": float(to_display("d", dj))},
-                line={"dash": dashes[j % len(dashes)], "color": colors[b.name], "width": 1.3},
-                hovertemplate=f"{b.name}, d = {_fmt('d', dj)}: L_max − x0 = {lim:.4g} {unit('x_max')}"
-                f"<br>(L_max {_fmt('x_max', b.L_max)}, x0 {_fmt('x0', x0[j])})<extra></extra>"))
+            fig.add_trace(
+                go.Scatter(
+                    x=x_ends,
+                    y=[lim, lim],
+                    mode="lines",
+                    legendgroup=b.name,
+                    showlegend=j == 0,
+                    name=f"{b.name}: L_max − x0 ({rule}) at each d",
+                    meta={"role": "limit", "bender": b.name, "d_mm": float(to_display("d", dj))},
+                    line={"dash": dashes[j % len(dashes)], "color": colors[b.name], "width": 1.3},
+                    hovertemplate=f"{b.name}, d = {_fmt('d', dj)}: L_max − x0 = {lim:.4g} {unit('x_max')}"
+                    f"<br>(L_max {_fmt('x_max', b.L_max)}, x0 {_fmt('x0', x0[j])})<extra></extra>",
+                )
+            )
     top = max(limits + finite_min + [0.0])
-    fig.update_layout(**base_layout(
-        "Largest piezo-valve opening x_max vs A_r0 (eq 29); dashed: the stroke each bender leaves, "
-        f"L_max − x0 ({rule} x0, one line per d, eq 31)", "A_r0", "x_max"))
+    fig.update_layout(
+        **base_layout(
+            "Largest piezo-valve opening x_max vs A_r0 (eq 29); dashed: the stroke each bender leaves, "
+            f"L_max − x0 ({rule} x0, one line per d, eq 31)",
+            "A_r0",
+            "x_max",
+        )
+    )
     fig.update_yaxes(range=[0.0, 1.3 * top] if top > 0 else None)
     _mark_no_operating_point(fig, study)
     return fig
@@ -202,9 +242,14 @@ def _mark_no_operating_point(fig, study) -> None:
     a_min = study.stage().A_r0_min
     if r.min <= a_min <= r.max:
         xv = float(to_display("A_r0", a_min))
-        fig.add_vline(x=xv, line_dash="dot", line_color="#555555",
-                      annotation_text=f"no operating point below {xv:.3g} {unit('A_r0')}",
-                      annotation_position="top right", annotation_font_size=11)
+        fig.add_vline(
+            x=xv,
+            line_dash="dot",
+            line_color="#555555",
+            annotation_text=f"no operating point below {xv:.3g} {unit('A_r0')}",
+            annotation_position="top right",
+            annotation_font_size=11,
+        )
 
 
 def meter_ratio_map(study, *, A_r0=None, d=None) -> go.Figure:
@@ -214,7 +259,7 @@ def meter_ratio_map(study, *, A_r0=None, d=None) -> go.Figure:
 
     Parameters
     ----------
-    study : explorer.study.Study
+    study : explorer.inputs.study.Study
     A_r0 : fixed-orifice areas of the curves [m^2]; default :func:`default_A_r0_values`
     d : the d axis [m]; default a fine grid over the study's range
     """
@@ -226,16 +271,35 @@ def meter_ratio_map(study, *, A_r0=None, d=None) -> go.Figure:
     ramps = _grey_ramp(len(A))
     fig = go.Figure()
     for i, ai in enumerate(A):
-        fig.add_trace(go.Scatter(
-            x=xd, y=out["meter_ratio"][i], mode="lines", name=f"A_r0 = {_fmt('A_r0', ai)}",
-            line={"width": 2.2, "color": ramps[i]},
-            hovertemplate=hover_line("d", "x", "d") + "<br>area ratio = %{y:.4g}"
-            + f"<br>A_r0 = {_fmt('A_r0', ai)}<extra></extra>"))
-    fig.add_trace(go.Scatter(
-        x=[xd.min(), xd.max()], y=[1.0, 1.0], mode="lines", name="limit of eq (33): ratio = 1",
-        line={"dash": "dash", "color": "#d62728"}, hovertemplate="eq (33) limit: ratio = 1<extra></extra>"))
-    fig.update_layout(**base_layout("Nozzle-to-gap area ratio (π d²/4)/(π d x_max) vs d (eq 33); "
-                                    "above 1 the gap meters the flow", "d", "meter_ratio"))
+        fig.add_trace(
+            go.Scatter(
+                x=xd,
+                y=out["meter_ratio"][i],
+                mode="lines",
+                name=f"A_r0 = {_fmt('A_r0', ai)}",
+                line={"width": 2.2, "color": ramps[i]},
+                hovertemplate=hover_line("d", "x", "d")
+                + "<br>area ratio = %{y:.4g}"
+                + f"<br>A_r0 = {_fmt('A_r0', ai)}<extra></extra>",
+            )
+        )
+    fig.add_trace(
+        go.Scatter(
+            x=[xd.min(), xd.max()],
+            y=[1.0, 1.0],
+            mode="lines",
+            name="limit of eq (33): ratio = 1",
+            line={"dash": "dash", "color": "#d62728"},
+            hovertemplate="eq (33) limit: ratio = 1<extra></extra>",
+        )
+    )
+    fig.update_layout(
+        **base_layout(
+            "Nozzle-to-gap area ratio (π d²/4)/(π d x_max) vs d (eq 33); above 1 the gap meters the flow",
+            "d",
+            "meter_ratio",
+        )
+    )
     return fig
 
 
@@ -245,7 +309,7 @@ def flow_force_map(study, *, d=None) -> go.Figure:
 
     Parameters
     ----------
-    study : explorer.study.Study
+    study : explorer.inputs.study.Study
     d : the d axis [m]; default a fine grid over the study's range
     """
     stage = study.stage()
@@ -253,17 +317,32 @@ def flow_force_map(study, *, d=None) -> go.Figure:
     F0 = stage.F_flow0(D)
     xd = to_display("d", D)
     fig = go.Figure()
-    fig.add_trace(go.Scatter(
-        x=xd, y=to_display("F_flow0", F0), mode="lines", name="flow force at x = 0",
-        line={"width": 2.5, "color": "#222222"},
-        hovertemplate=hover_line("d", "x", "d") + "<br>" + hover_line("F_flow0", "y", "F_flow0")
-        + "<extra></extra>"))
+    fig.add_trace(
+        go.Scatter(
+            x=xd,
+            y=to_display("F_flow0", F0),
+            mode="lines",
+            name="flow force at x = 0",
+            line={"width": 2.5, "color": "#222222"},
+            hovertemplate=hover_line("d", "x", "d")
+            + "<br>"
+            + hover_line("F_flow0", "y", "F_flow0")
+            + "<extra></extra>",
+        )
+    )
     colors = bender_colors(study.catalog.names)
     for b in study.benders:
-        fig.add_trace(_limit_trace((xd.min(), xd.max()), b.F_b_max, "F_flow0", b.name, colors[b.name],
-                                   "F_b,max"))
-    fig.update_layout(**base_layout("Flow force on the closed piezo-valve vs d (eq 18 at x = 0); "
-                                    "dashed: blocking force F_b,max of each bender", "d", "F_flow0"))
+        fig.add_trace(
+            _limit_trace((xd.min(), xd.max()), b.F_b_max, "F_flow0", b.name, colors[b.name], "F_b,max")
+        )
+    fig.update_layout(
+        **base_layout(
+            "Flow force on the closed piezo-valve vs d (eq 18 at x = 0); "
+            "dashed: blocking force F_b,max of each bender",
+            "d",
+            "F_flow0",
+        )
+    )
     return fig
 
 
@@ -272,19 +351,27 @@ def qvr_max_map(study, *, A_r0=None) -> go.Figure:
 
     Parameters
     ----------
-    study : explorer.study.Study
+    study : explorer.inputs.study.Study
     A_r0 : the A_r0 axis [m^2]; default a fine grid over the study's range
     """
     stage = study.stage()
     A = _curve_A_r0(study, A_r0)
     p_l, p_r, qvr, h, operating = stage.ar0_quantities(A)
     y = np.where(operating, to_display("qvr_max", qvr), np.nan)
-    fig = go.Figure(go.Scatter(
-        x=to_display("A_r0", A), y=y, mode="lines", name="(q_v,r)max", line={"width": 2.5},
-        hovertemplate=hover_line("A_r0", "x", "A_r0") + "<br>" + hover_line("(q_v,r)max", "y", "qvr_max")
-        + "<extra></extra>"))
-    fig.update_layout(**base_layout("Largest piezo-valve flow (q_v,r)max vs A_r0 (eq 30)",
-                                    "A_r0", "qvr_max"))
+    fig = go.Figure(
+        go.Scatter(
+            x=to_display("A_r0", A),
+            y=y,
+            mode="lines",
+            name="(q_v,r)max",
+            line={"width": 2.5},
+            hovertemplate=hover_line("A_r0", "x", "A_r0")
+            + "<br>"
+            + hover_line("(q_v,r)max", "y", "qvr_max")
+            + "<extra></extra>",
+        )
+    )
+    fig.update_layout(**base_layout("Largest piezo-valve flow (q_v,r)max vs A_r0 (eq 30)", "A_r0", "qvr_max"))
     _mark_no_operating_point(fig, study)
     return fig
 
@@ -294,7 +381,7 @@ def pressure_map(study, *, A_r0=None) -> go.Figure:
 
     Parameters
     ----------
-    study : explorer.study.Study
+    study : explorer.inputs.study.Study
     A_r0 : the A_r0 axis [m^2]; default a fine grid over the study's range (holding A_r0,min)
     """
     stage = study.stage()
@@ -305,11 +392,19 @@ def pressure_map(study, *, A_r0=None) -> go.Figure:
     xa = to_display("A_r0", A)
     fig = go.Figure()
     for name, p, sym in (("p_l", p_l, "p_l"), ("p_r", p_r, "p_r")):
-        fig.add_trace(go.Scatter(
-            x=xa, y=np.where(keep, to_display(name, p), np.nan), mode="lines", name=f"{sym}, eq "
-            + ("(28)" if name == "p_l" else "(27)"), line={"width": 2.5},
-            hovertemplate=hover_line("A_r0", "x", "A_r0") + "<br>" + hover_line(sym, "y", name)
-            + "<extra></extra>"))
+        fig.add_trace(
+            go.Scatter(
+                x=xa,
+                y=np.where(keep, to_display(name, p), np.nan),
+                mode="lines",
+                name=f"{sym}, eq " + ("(28)" if name == "p_l" else "(27)"),
+                line={"width": 2.5},
+                hovertemplate=hover_line("A_r0", "x", "A_r0")
+                + "<br>"
+                + hover_line(sym, "y", name)
+                + "<extra></extra>",
+            )
+        )
     fig.update_layout(**base_layout("Pilot pressures p_l and p_r vs A_r0 (eqs 28, 27)", "A_r0", "p_l"))
     fig.update_yaxes(title_text=f"pilot pressure [{unit('p_l')}]", rangemode="tozero")
     _mark_no_operating_point(fig, study)
@@ -333,6 +428,7 @@ def paper_maps(study, *, d=None, A_r0=None) -> dict:
 
 
 # ---- feasibility map -----------------------------------------------------------------------
+
 
 def _subsample(values: np.ndarray, n: int) -> np.ndarray:
     """At most ``n`` of ``values``, evenly spaced by index, first and last kept."""
@@ -360,16 +456,20 @@ def _fail_safe_for_rule(study, rule) -> bool:
 #: hover of an infeasible cell: every constraint's normalised margin g (g <= 0 is met, so a
 #: positive g is a violation) and the physical shortfall of the stroke, from the cell's customdata
 _INFEASIBLE_FIELDS = ("g_stroke", "g_force", "g_meter", "g_fail_safe", "stroke_short_um")
-_INFEASIBLE_HOVER = ("infeasible (g > 0 is violated; grey: no operating point, p_r ≤ p_T):"
-                     "<br>stroke (31): g=%{customdata[0]:+.3g}, short %{customdata[4]:.3g} µm"
-                     "<br>force (32): g=%{customdata[1]:+.3g}"
-                     "<br>meter (33): g=%{customdata[2]:+.3g}"
-                     "<br>fail-safe (34): g=%{customdata[3]:+.3g}")
+_INFEASIBLE_HOVER = (
+    "infeasible (g > 0 is violated; grey: no operating point, p_r ≤ p_T):"
+    "<br>stroke (31): g=%{customdata[0]:+.3g}, short %{customdata[4]:.3g} µm"
+    "<br>force (32): g=%{customdata[1]:+.3g}"
+    "<br>meter (33): g=%{customdata[2]:+.3g}"
+    "<br>fail-safe (34): g=%{customdata[3]:+.3g}"
+)
 #: hover of a feasible cell, from its customdata
 _FEASIBLE_FIELDS = ("stroke_margin_um", "qvr_max_lpm", "force_margin_N", "x_max_mm", "x0_mm")
-_FEASIBLE_HOVER = ("✓ stroke margin %{customdata[0]:.3g} µm<br>(q_v,r)max %{customdata[1]:.4g} L/min"
-                   "<br>force margin %{customdata[2]:.3g} N"
-                   "<br>x_max %{customdata[3]:.4g} mm, x0 %{customdata[4]:.4g} mm")
+_FEASIBLE_HOVER = (
+    "✓ stroke margin %{customdata[0]:.3g} µm<br>(q_v,r)max %{customdata[1]:.4g} L/min"
+    "<br>force margin %{customdata[2]:.3g} N"
+    "<br>x_max %{customdata[3]:.4g} mm, x0 %{customdata[4]:.4g} mm"
+)
 
 
 def _cell_data(o: dict, feasible: bool) -> np.ndarray:
@@ -379,11 +479,15 @@ def _cell_data(o: dict, feasible: bool) -> np.ndarray:
     f = DISPLAY_FACTOR
     mask = o["feasible"] if feasible else ~o["feasible"]
     if feasible:
-        cols = [o["stroke_margin"] * f["um"], o["qvr_max"] * f["lpm"], o["force_margin"],
-                o["x_max"] * f["mm"], o["x0"] * f["mm"]]
+        cols = [
+            o["stroke_margin"] * f["um"],
+            o["qvr_max"] * f["lpm"],
+            o["force_margin"],
+            o["x_max"] * f["mm"],
+            o["x0"] * f["mm"],
+        ]
     else:
-        cols = [o["g_stroke"], o["g_force"], o["g_meter"], o["g_fail_safe"],
-                -o["stroke_margin"] * f["um"]]
+        cols = [o["g_stroke"], o["g_force"], o["g_meter"], o["g_fail_safe"], -o["stroke_margin"] * f["um"]]
     no_op = o["violated_bits"] & BIT["operating_point"] != 0
     cols = [np.where(mask & (feasible | ~no_op), np.broadcast_to(c, mask.shape), np.nan) for c in cols]
     return np.stack(cols, axis=-1).astype(np.float32)
@@ -392,8 +496,9 @@ def _cell_data(o: dict, feasible: bool) -> np.ndarray:
 def _dominant(o: dict) -> np.ndarray:
     """Index into CONSTRAINTS of the violated constraint with the largest g (−1 if feasible)."""
     bits = o["violated_bits"]
-    g = np.stack([np.where(bits & BIT[n], np.nan_to_num(o[f"g_{n}"], nan=np.inf), -np.inf)
-                  for n in CONSTRAINTS])
+    g = np.stack(
+        [np.where(bits & BIT[n], np.nan_to_num(o[f"g_{n}"], nan=np.inf), -np.inf) for n in CONSTRAINTS]
+    )
     dom = np.argmax(g, axis=0)
     return np.where(bits == 0, -1, dom)
 
@@ -421,13 +526,21 @@ def _design_point(chosen):
     return A, D, name, text
 
 
-def feasibility_map(study, result=None, *, chosen=None, x0_rules=X0_RULES, color: str = "stroke_margin",
-                    max_A_r0: int = 61, max_d: int = 51) -> go.Figure:
+def feasibility_map(
+    study,
+    result=None,
+    *,
+    chosen=None,
+    x0_rules=X0_RULES,
+    color: str = "stroke_margin",
+    max_A_r0: int = 61,
+    max_d: int = 51,
+) -> go.Figure:
     """Feasibility over (A_r0, d), one bender and one x0 rule at a time (dropdown).
 
     Parameters
     ----------
-    study : explorer.study.Study
+    study : explorer.inputs.study.Study
         Its design space gives the grid (subsampled to at most ``max_A_r0`` × ``max_d`` points,
         keeping grid values) and the benders.
     result : explorer.api.StudyResult, optional
@@ -458,7 +571,7 @@ def feasibility_map(study, result=None, *, chosen=None, x0_rules=X0_RULES, color
     benders = list(study.benders)
 
     if chosen is None and result is not None and len(result.ranked):
-        # issue 12: the run's recommendation when there is one, else the best ranked design
+        # the run's recommendation when there is one, else the best ranked design
         chosen = getattr(result, "extras", {}).get("recommended")
         chosen = result.ranked.iloc[0] if chosen is None else chosen
     refs = getattr(result, "extras", {}).get("references") if result is not None else None
@@ -467,22 +580,25 @@ def feasibility_map(study, result=None, *, chosen=None, x0_rules=X0_RULES, color
     study_rule = ds.x0_rule
 
     fig = go.Figure()
-    views = []          # (label, title, [trace indices])
-    feasible_idx = []   # trace index of each view's feasible heatmap
+    views = []  # (label, title, [trace indices])
+    feasible_idx = []  # trace index of each view's feasible heatmap
     z_by_color = {"stroke_margin": [], "qvr_max": []}
     # a stepped scale: constraint index i (zmin -0.5, zmax n-0.5) falls in flat colour band i
     stepped = []
     n_c = len(CONSTRAINTS)
     for i, n in enumerate(CONSTRAINTS):
         stepped += [(i / n_c, CONSTRAINT_COLOR[n]), ((i + 1) / n_c, CONSTRAINT_COLOR[n])]
-    bar_title = {"stroke_margin": f"stroke margin [{unit('stroke_margin')}]",
-                 "qvr_max": f"(q_v,r)max [{unit('qvr_max')}]"}
+    bar_title = {
+        "stroke_margin": f"stroke margin [{unit('stroke_margin')}]",
+        "qvr_max": f"(q_v,r)max [{unit('qvr_max')}]",
+    }
     for rule in x0_rules:
         fs = _fail_safe_for_rule(study, rule)
         for b in benders:
             x0 = _x0_of_rule(stage, rule, D, b)
-            o = evaluate_arrays(stage, A[None, :], D[:, None], b.L_max, b.F_b_max, b.k_rb, x0[:, None],
-                                fail_safe=fs)
+            o = evaluate_arrays(
+                stage, A[None, :], D[:, None], b.L_max, b.F_b_max, b.k_rb, x0[:, None], fail_safe=fs
+            )
             o = {k: np.broadcast_to(v, o["feasible"].shape) for k, v in o.items()}
             cd_ok, cd_bad = _cell_data(o, True), _cell_data(o, False)
             z_sm = _f32(np.where(o["feasible"], to_display("stroke_margin", o["stroke_margin"]), np.nan))
@@ -496,56 +612,126 @@ def feasibility_map(study, result=None, *, chosen=None, x0_rules=X0_RULES, color
             hover_xy = hover_line("A_r0", "x", "A_r0") + "<br>" + hover_line("d", "y", "d") + "<br>"
             idx.append(len(fig.data))
             # hover from customdata + one template a trace (no string per cell: the page stays light)
-            fig.add_trace(go.Heatmap(
-                x=xa, y=yd, z=_f32(dom), customdata=cd_bad, zmin=-0.5, zmax=n_c - 0.5,
-                colorscale=stepped, showscale=False, hoverongaps=False, name="infeasible",
-                meta={"fields": list(_INFEASIBLE_FIELDS)},
-                hovertemplate=hover_xy + _INFEASIBLE_HOVER + f"<extra>{vlabel}</extra>", visible=False))
+            fig.add_trace(
+                go.Heatmap(
+                    x=xa,
+                    y=yd,
+                    z=_f32(dom),
+                    customdata=cd_bad,
+                    zmin=-0.5,
+                    zmax=n_c - 0.5,
+                    colorscale=stepped,
+                    showscale=False,
+                    hoverongaps=False,
+                    name="infeasible",
+                    meta={"fields": list(_INFEASIBLE_FIELDS)},
+                    hovertemplate=hover_xy + _INFEASIBLE_HOVER + f"<extra>{vlabel}</extra>",
+                    visible=False,
+                )
+            )
             idx.append(len(fig.data))
             feasible_idx.append(len(fig.data))
-            fig.add_trace(go.Heatmap(
-                x=xa, y=yd, z=z_sm if color == "stroke_margin" else z_q, customdata=cd_ok,
-                colorscale="Viridis", hoverongaps=False, name="feasible",
-                meta={"fields": list(_FEASIBLE_FIELDS)},
-                colorbar={"title": {"text": bar_title[color]}, "x": 1.02},
-                hovertemplate=hover_xy + _FEASIBLE_HOVER + f"<extra>{vlabel}</extra>", visible=False))
+            fig.add_trace(
+                go.Heatmap(
+                    x=xa,
+                    y=yd,
+                    z=z_sm if color == "stroke_margin" else z_q,
+                    customdata=cd_ok,
+                    colorscale="Viridis",
+                    hoverongaps=False,
+                    name="feasible",
+                    meta={"fields": list(_FEASIBLE_FIELDS)},
+                    colorbar={"title": {"text": bar_title[color]}, "x": 1.02},
+                    hovertemplate=hover_xy + _FEASIBLE_HOVER + f"<extra>{vlabel}</extra>",
+                    visible=False,
+                )
+            )
             if top is not None and (study_rule is None or study_rule == rule):
                 t = top[top["bender"] == b.name]
                 if len(t):
                     idx.append(len(fig.data))
-                    fig.add_trace(go.Scatter(
-                        x=t["A_r0_mm2"], y=t["d_mm"], mode="markers+text", text=[str(r) for r in t["rank"]],
-                        textposition="top center", textfont={"size": 10},
-                        name=f"top {len(top)} designs (ranked)",
-                        marker={"symbol": "circle-open", "size": 11, "color": "#000000", "line": {"width": 2}},
-                        customdata=np.stack([t["rank"], t["qvr_max_lpm"], t["stroke_margin_um"],
-                                             t["x0_mm"]], axis=1),
-                        hovertemplate="rank %{customdata[0]}<br>" + hover_line("A_r0", "x", "A_r0")
-                        + "<br>" + hover_line("d", "y", "d") + "<br>(q_v,r)max = %{customdata[1]:.4g} L/min"
-                        "<br>stroke margin = %{customdata[2]:.3g} µm<br>x0 = %{customdata[3]:.4g} mm"
-                        f"<extra>{b.name}</extra>", visible=False))
-            if refs is not None and len(refs[refs["bender"] == b.name]):   # issue 12: [[reference_designs]]
+                    fig.add_trace(
+                        go.Scatter(
+                            x=t["A_r0_mm2"],
+                            y=t["d_mm"],
+                            mode="markers+text",
+                            text=[str(r) for r in t["rank"]],
+                            textposition="top center",
+                            textfont={"size": 10},
+                            name=f"top {len(top)} designs (ranked)",
+                            marker={
+                                "symbol": "circle-open",
+                                "size": 11,
+                                "color": "#000000",
+                                "line": {"width": 2},
+                            },
+                            customdata=np.stack(
+                                [t["rank"], t["qvr_max_lpm"], t["stroke_margin_um"], t["x0_mm"]], axis=1
+                            ),
+                            hovertemplate="rank %{customdata[0]}<br>"
+                            + hover_line("A_r0", "x", "A_r0")
+                            + "<br>"
+                            + hover_line("d", "y", "d")
+                            + "<br>(q_v,r)max = %{customdata[1]:.4g} L/min"
+                            "<br>stroke margin = %{customdata[2]:.3g} µm<br>x0 = %{customdata[3]:.4g} mm"
+                            f"<extra>{b.name}</extra>",
+                            visible=False,
+                        )
+                    )
+            if refs is not None and len(refs[refs["bender"] == b.name]):  # [[reference_designs]]
                 r = refs[refs["bender"] == b.name]
                 idx.append(len(fig.data))
-                fig.add_trace(go.Scatter(
-                    x=r["A_r0_mm2"], y=r["d_mm"], mode="markers+text", text=list(r["name"]), textposition="bottom center",
-                    name="reference design", marker={"symbol": "diamond", "size": 13, "color": "#ff4fa3",
-                                                     "line": {"width": 1.5, "color": "#000000"}},
-                    hovertemplate="reference %{text}<extra></extra>", visible=False))
+                fig.add_trace(
+                    go.Scatter(
+                        x=r["A_r0_mm2"],
+                        y=r["d_mm"],
+                        mode="markers+text",
+                        text=list(r["name"]),
+                        textposition="bottom center",
+                        name="reference design",
+                        marker={
+                            "symbol": "diamond",
+                            "size": 13,
+                            "color": "#ff4fa3",
+                            "line": {"width": 1.5, "color": "#000000"},
+                        },
+                        hovertemplate="reference %{text}<extra></extra>",
+                        visible=False,
+                    )
+                )
             if point is not None and point[2] == b.name:
                 idx.append(len(fig.data))
-                fig.add_trace(go.Scatter(
-                    x=[to_display("A_r0", point[0])], y=[to_display("d", point[1])], mode="markers",
-                    name="chosen design", marker={"symbol": "star", "size": 20, "color": "#ffd400",
-                                                  "line": {"width": 1.5, "color": "#000000"}},
-                    hovertemplate=f"chosen: {point[3]}<extra></extra>", visible=False))
+                fig.add_trace(
+                    go.Scatter(
+                        x=[to_display("A_r0", point[0])],
+                        y=[to_display("d", point[1])],
+                        mode="markers",
+                        name="chosen design",
+                        marker={
+                            "symbol": "star",
+                            "size": 20,
+                            "color": "#ffd400",
+                            "line": {"width": 1.5, "color": "#000000"},
+                        },
+                        hovertemplate=f"chosen: {point[3]}<extra></extra>",
+                        visible=False,
+                    )
+                )
             views.append((vlabel, f"Feasibility over (A_r0, d): {b.name}, {_RULE_TEXT[rule]}", idx))
 
     # legend swatches of the infeasible region, always visible
     for n in CONSTRAINTS:
-        fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=f"infeasible: {CONSTRAINT_TEXT[n]}",
-                                 marker={"symbol": "square", "size": 12, "color": CONSTRAINT_COLOR[n]},
-                                 hoverinfo="skip", visible=True))
+        fig.add_trace(
+            go.Scatter(
+                x=[None],
+                y=[None],
+                mode="markers",
+                name=f"infeasible: {CONSTRAINT_TEXT[n]}",
+                marker={"symbol": "square", "size": 12, "color": CONSTRAINT_COLOR[n]},
+                hoverinfo="skip",
+                visible=True,
+            )
+        )
     n_traces = len(fig.data)
     legend_idx = list(range(n_traces - len(CONSTRAINTS), n_traces))
 
@@ -558,28 +744,59 @@ def feasibility_map(study, result=None, *, chosen=None, x0_rules=X0_RULES, color
     active = 0
     if point is not None:
         for v, (lbl, _, _) in enumerate(views):
-            if lbl.startswith(point[2] + " ") and (study_rule is None or _RULE_TEXT.get(study_rule, "") in lbl):
+            if lbl.startswith(point[2] + " ") and (
+                study_rule is None or _RULE_TEXT.get(study_rule, "") in lbl
+            ):
                 active = v
                 break
     for i, on in enumerate(visibility(active)):
         fig.data[i].visible = on
 
-    buttons = [{"label": lbl, "method": "update", "args": [{"visible": visibility(v)}, {"title.text": title}]}
-               for v, (lbl, title, _) in enumerate(views)]
+    buttons = [
+        {"label": lbl, "method": "update", "args": [{"visible": visibility(v)}, {"title.text": title}]}
+        for v, (lbl, title, _) in enumerate(views)
+    ]
     color_buttons = [
-        {"label": f"colour: {bar_title[c]}", "method": "restyle",
-         "args": [{"z": [typed_array(z) for z in z_by_color[c]],
-                   "colorbar.title.text": [bar_title[c]] * len(feasible_idx)}, feasible_idx]}
-        for c in ("stroke_margin", "qvr_max")]
+        {
+            "label": f"colour: {bar_title[c]}",
+            "method": "restyle",
+            "args": [
+                {
+                    "z": [typed_array(z) for z in z_by_color[c]],
+                    "colorbar.title.text": [bar_title[c]] * len(feasible_idx),
+                },
+                feasible_idx,
+            ],
+        }
+        for c in ("stroke_margin", "qvr_max")
+    ]
     fig.update_layout(**base_layout(views[active][1] if views else "Feasibility over (A_r0, d)", "A_r0", "d"))
     fig.update_layout(
-        height=640, margin={"l": 70, "r": 30, "t": 120, "b": 60},
+        height=640,
+        margin={"l": 70, "r": 30, "t": 120, "b": 60},
         legend={"orientation": "h", "y": -0.15, "x": 0.0},
         updatemenus=[
-            {"type": "dropdown", "buttons": buttons, "active": active, "x": 0.0, "xanchor": "left",
-             "y": 1.13, "yanchor": "top", "showactive": True},
-            {"type": "buttons", "direction": "right", "buttons": color_buttons,
-             "active": 0 if color == "stroke_margin" else 1, "x": 0.45, "xanchor": "left", "y": 1.13,
-             "yanchor": "top", "showactive": True},
-        ])
+            {
+                "type": "dropdown",
+                "buttons": buttons,
+                "active": active,
+                "x": 0.0,
+                "xanchor": "left",
+                "y": 1.13,
+                "yanchor": "top",
+                "showactive": True,
+            },
+            {
+                "type": "buttons",
+                "direction": "right",
+                "buttons": color_buttons,
+                "active": 0 if color == "stroke_margin" else 1,
+                "x": 0.45,
+                "xanchor": "left",
+                "y": 1.13,
+                "yanchor": "top",
+                "showactive": True,
+            },
+        ],
+    )
     return fig

@@ -29,10 +29,18 @@ import plotly.graph_objects as go
 import plotly.io as pio
 from plotly.offline import get_plotlyjs
 
-from ._style import FIGURE_CONFIG
+from explorer.plots._style import FIGURE_CONFIG
 
-__all__ = ["page_html", "figure_block", "pack_inline_figures", "packed_plotlyjs", "pack", "unpack", "LOADER_JS",
-           "SHIM_JS"]
+__all__ = [
+    "page_html",
+    "figure_block",
+    "pack_inline_figures",
+    "packed_plotlyjs",
+    "pack",
+    "unpack",
+    "LOADER_JS",
+    "SHIM_JS",
+]
 
 
 def pack(text: str) -> str:
@@ -141,21 +149,29 @@ def figure_block(fig: go.Figure, div_id: str) -> str:
     spec["config"] = dict(FIGURE_CONFIG)
     height = (spec.get("layout") or {}).get("height") or 450
     div_id = html.escape(div_id, quote=True)
-    return (f'<div id="{div_id}" class="plotly-graph-div" style="height:{int(height)}px; width:100%;"></div>\n'
-            f'<script type="application/gzip+base64" class="explorer-figure" data-div="{div_id}">'
-            f'{pack(json.dumps(spec, separators=(",", ":")))}</script>')
+    return (
+        f'<div id="{div_id}" class="plotly-graph-div" style="height:{int(height)}px; width:100%;"></div>\n'
+        f'<script type="application/gzip+base64" class="explorer-figure" data-div="{div_id}">'
+        f"{pack(json.dumps(spec, separators=(',', ':')))}</script>"
+    )
 
 
 #: an inline script of plotly's own ``to_html`` (``include_plotlyjs=False``): a figure's drawing call
-_INLINE_PLOT = re.compile(r'<script(?: type="text/javascript")?>((?:(?!</script>).)*?Plotly\.newPlot\((?:(?!</script>).)*)</script>',
-                          re.S)
+_INLINE_PLOT = re.compile(
+    r'<script(?: type="text/javascript")?>((?:(?!</script>).)*?Plotly\.newPlot\((?:(?!</script>).)*)</script>',
+    re.S,
+)
 
 
 def pack_inline_figures(body: str) -> str:
     """``body`` with each inline ``Plotly.newPlot`` script of plotly's ``to_html`` packed like a
     :func:`figure_block` (the loader runs it once plotly.js is in): such figures weigh a third."""
-    return _INLINE_PLOT.sub(lambda m: '<script type="application/gzip+base64" class="explorer-inline">'
-                            f"{pack(m.group(1))}</script>", body)
+    return _INLINE_PLOT.sub(
+        lambda m: (
+            f'<script type="application/gzip+base64" class="explorer-inline">{pack(m.group(1))}</script>'
+        ),
+        body,
+    )
 
 
 def page_html(title: str, body: str, *, css: str = "") -> str:
@@ -163,10 +179,15 @@ def page_html(title: str, body: str, *, css: str = "") -> str:
     ``to_html`` are packed too, :func:`pack_inline_figures`), plotly.js packed once, the loader
     last."""
     body = pack_inline_figures(body)
-    return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-            f"<title>{html.escape(title)}</title>\n" + (f"<style>{css}</style>\n" if css else "")
-            + f"<script>{SHIM_JS}</script>\n"
-            + "</head>\n<body>\n" + body + "\n"
-            # plotly.js, once for every figure of the page, packed (works offline)
-            + f'<script type="application/gzip+base64" id="explorer-plotlyjs">{packed_plotlyjs()}</script>\n'
-            + f"<script>{LOADER_JS}</script>\n</body>\n</html>\n")
+    return (
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        f"<title>{html.escape(title)}</title>\n"
+        + (f"<style>{css}</style>\n" if css else "")
+        + f"<script>{SHIM_JS}</script>\n"
+        + "</head>\n<body>\n"
+        + body
+        + "\n"
+        # plotly.js, once for every figure of the page, packed (works offline)
+        + f'<script type="application/gzip+base64" id="explorer-plotlyjs">{packed_plotlyjs()}</script>\n'
+        + f"<script>{LOADER_JS}</script>\n</body>\n</html>\n"
+    )

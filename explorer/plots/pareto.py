@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import plotly.graph_objects as go
 
-from ._style import base_layout, bender_colors
+from explorer.plots._style import base_layout, bender_colors
 
 __all__ = ["pareto_figure", "PARETO_COLUMNS", "front_order"]
 
@@ -37,8 +37,12 @@ _HOVER_EXTRA = {
 def _hover(columns) -> tuple[list, str]:
     """customdata columns and the hover template of a design."""
     cols = ["A_r0_mm2", "d_mm"] + [c for c in _HOVER_EXTRA if c in columns]
-    lines = ["stroke margin = %{x:.3g} µm", "(q_v,r)max = %{y:.4g} L/min",
-             "A_r0 = %{customdata[0]:.4g} mm²", "d = %{customdata[1]:.4g} mm"]
+    lines = [
+        "stroke margin = %{x:.3g} µm",
+        "(q_v,r)max = %{y:.4g} L/min",
+        "A_r0 = %{customdata[0]:.4g} mm²",
+        "d = %{customdata[1]:.4g} mm",
+    ]
     for i, c in enumerate(cols[2:], start=2):
         lbl, u, fmt = _HOVER_EXTRA[c]
         lines.append(f"{lbl} = %{{customdata[{i}]:{fmt}}}" + (f" {u}" if u else ""))
@@ -61,11 +65,11 @@ def front_order(qvr_max, stroke_margin) -> tuple[np.ndarray, np.ndarray]:
     """
     q = np.asarray(qvr_max, dtype=float)
     m = np.asarray(stroke_margin, dtype=float)
-    order = np.lexsort((-m, q))          # by qvr_max, then the larger margin first
+    order = np.lexsort((-m, q))  # by qvr_max, then the larger margin first
     best = -np.inf
     front = []
     for i in order:
-        if m[i] > best:                  # more margin than every point of less (or equal) flow
+        if m[i] > best:  # more margin than every point of less (or equal) flow
             front.append(i)
             best = m[i]
     front = np.asarray(front, dtype=int)
@@ -96,10 +100,11 @@ def pareto_figure(result=None, *, pareto=None, background: int = 2000) -> go.Fig
     if pareto is not None:
         missing = [c for c in PARETO_COLUMNS if c not in pareto.columns]
         if missing:
-            raise ValueError(f"the Pareto table lacks column(s) {', '.join(missing)}; "
-                             f"it needs {', '.join(PARETO_COLUMNS)}")
+            raise ValueError(
+                f"the Pareto table lacks column(s) {', '.join(missing)}; it needs {', '.join(PARETO_COLUMNS)}"
+            )
         front, source = pareto, "optimiser's Pareto front"
-        if "feasible" in front.columns:          # an optimiser's grid may hold infeasible rows
+        if "feasible" in front.columns:  # an optimiser's grid may hold infeasible rows
             front = front[front["feasible"].astype(bool)]
     else:
         front, source = result.ranked[result.ranked["pareto_rank"] == 1], "Pareto front of the sweep"
@@ -117,14 +122,22 @@ def pareto_figure(result=None, *, pareto=None, background: int = 2000) -> go.Fig
             rest = rest.iloc[np.unique(np.linspace(0, len(rest) - 1, background).round().astype(int))]
         if len(rest):
             cols, tmpl = _hover(rest.columns)
-            fig.add_trace(go.Scatter(
-                x=rest["stroke_margin_um"], y=rest["qvr_max_lpm"], mode="markers",
-                name=f"dominated designs ({len(rest)} shown)",
-                marker={"size": 5, "color": "rgba(150,150,150,0.35)"},
-                customdata=rest[cols].to_numpy(dtype=float),
-                text=rest["bender"], hovertemplate=tmpl + "<extra>%{text}</extra>"))
-    front = front[np.isfinite(front["qvr_max_lpm"].to_numpy(dtype=float))
-                  & np.isfinite(front["stroke_margin_um"].to_numpy(dtype=float))]
+            fig.add_trace(
+                go.Scatter(
+                    x=rest["stroke_margin_um"],
+                    y=rest["qvr_max_lpm"],
+                    mode="markers",
+                    name=f"dominated designs ({len(rest)} shown)",
+                    marker={"size": 5, "color": "rgba(150,150,150,0.35)"},
+                    customdata=rest[cols].to_numpy(dtype=float),
+                    text=rest["bender"],
+                    hovertemplate=tmpl + "<extra>%{text}</extra>",
+                )
+            )
+    front = front[
+        np.isfinite(front["qvr_max_lpm"].to_numpy(dtype=float))
+        & np.isfinite(front["stroke_margin_um"].to_numpy(dtype=float))
+    ]
     cols, tmpl = _hover(front.columns)
     on_front = "on_front" in front.columns
     for name in order:
@@ -133,27 +146,51 @@ def pareto_figure(result=None, *, pareto=None, background: int = 2000) -> go.Fig
             continue
         on, off = front_order(part["qvr_max_lpm"], part["stroke_margin_um"])
         line = part.iloc[on]
-        fig.add_trace(go.Scatter(
-            x=line["stroke_margin_um"], y=line["qvr_max_lpm"], mode="lines+markers", name=name,
-            legendgroup=name, meta={"role": "front", "bender": name},
-            # an optimiser's rows off the global front (on_front False) are drawn smaller
-            marker={"size": np.where(line["on_front"].astype(bool), 10, 5) if on_front else 8,
-                    "color": colors[name], "line": {"width": 1, "color": "#ffffff"}},
-            line={"color": colors[name], "width": 1.5},
-            customdata=line[cols].to_numpy(dtype=float),
-            hovertemplate=tmpl + f"<extra>{name}</extra>"))
+        fig.add_trace(
+            go.Scatter(
+                x=line["stroke_margin_um"],
+                y=line["qvr_max_lpm"],
+                mode="lines+markers",
+                name=name,
+                legendgroup=name,
+                meta={"role": "front", "bender": name},
+                # an optimiser's rows off the global front (on_front False) are drawn smaller
+                marker={
+                    "size": np.where(line["on_front"].astype(bool), 10, 5) if on_front else 8,
+                    "color": colors[name],
+                    "line": {"width": 1, "color": "#ffffff"},
+                },
+                line={"color": colors[name], "width": 1.5},
+                customdata=line[cols].to_numpy(dtype=float),
+                hovertemplate=tmpl + f"<extra>{name}</extra>",
+            )
+        )
         if len(off):
             rest_b = part.iloc[off]
-            fig.add_trace(go.Scatter(
-                x=rest_b["stroke_margin_um"], y=rest_b["qvr_max_lpm"], mode="markers",
-                name=f"{name}: dominated", legendgroup=name, showlegend=False,
-                meta={"role": "dominated", "bender": name},
-                marker={"size": 6, "symbol": "circle-open", "color": colors[name], "opacity": 0.7},
-                customdata=rest_b[cols].to_numpy(dtype=float),
-                hovertemplate=tmpl + f"<extra>{name} (dominated)</extra>"))
+            fig.add_trace(
+                go.Scatter(
+                    x=rest_b["stroke_margin_um"],
+                    y=rest_b["qvr_max_lpm"],
+                    mode="markers",
+                    name=f"{name}: dominated",
+                    legendgroup=name,
+                    showlegend=False,
+                    meta={"role": "dominated", "bender": name},
+                    marker={"size": 6, "symbol": "circle-open", "color": colors[name], "opacity": 0.7},
+                    customdata=rest_b[cols].to_numpy(dtype=float),
+                    hovertemplate=tmpl + f"<extra>{name} (dominated)</extra>",
+                )
+            )
     title = f"Pareto plot: (q_v,r)max (lower is better) vs stroke margin (higher is better); {source}"
     fig.update_layout(**base_layout(title, "stroke_margin", "qvr_max"))
     if not len(front):
-        fig.add_annotation(text="no feasible design: no Pareto front", showarrow=False,
-                           xref="paper", yref="paper", x=0.5, y=0.5, font={"size": 16})
+        fig.add_annotation(
+            text="no feasible design: no Pareto front",
+            showarrow=False,
+            xref="paper",
+            yref="paper",
+            x=0.5,
+            y=0.5,
+            font={"size": 16},
+        )
     return fig

@@ -1,0 +1,1 @@
+"""Calibration: the full model's open parameters fitted to measured responses."""

@@ -1,0 +1,1 @@
+"""One design, or many, through the simplified model; a design as a full-model system."""

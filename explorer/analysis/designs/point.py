@@ -1,0 +1,170 @@
+"""One design through the simplified model and the constraints (numpy only, no pandas, no numba:
+``explorer evaluate`` starts fast). The sweep and ranking of a whole study are in
+:mod:`explorer.analysis.survey.study_survey`.
+
+Quantities passed to these functions are SI floats, or strings with a unit (``"0.1 mm^2"``);
+tables come back in display units with the unit in each column name.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from explorer.core.errors import StudyError
+from explorer.core.units import DISPLAY_FACTOR, parse_quantity
+from explorer.inputs.study import Study
+from explorer.physics.constraints import BIT, Stage, evaluate_arrays, violated_names
+from explorer.physics.params import Bender
+
+__all__ = ["Design", "evaluate", "make_design", "resolve_x0", "design_columns", "design_record"]
+
+
+@dataclass(frozen=True)
+class Design:
+    """One pilot-stage design (SI): fixed-orifice area, nozzle diameter, bender, pre-compression."""
+
+    A_r0: float
+    d: float
+    bender: Bender
+    x0: float
+
+    def __post_init__(self):
+        # quantities may be given as strings with units ("0.1 mm^2", "58 um"): SI floats here
+        for name, unit in (("A_r0", "m^2"), ("d", "m"), ("x0", "m")):
+            value = getattr(self, name)
+            if isinstance(value, str):
+                object.__setattr__(self, name, _si(value, unit, name, positive=name != "x0"))
+        if not isinstance(self.bender, Bender):
+            raise StudyError(
+                f"Design.bender: {self.bender!r} is not a Bender; make_design(study, ..., "
+                'bender="CMBR08") takes a catalog name'
+            )
+
+    @property
+    def label(self) -> str:
+        return (
+            f"{self.bender.name} A_r0={self.A_r0 * 1e6:.4g} mm² d={self.d * 1e3:.4g} mm "
+            f"x0={self.x0 * 1e3:.4g} mm"
+        )
+
+
+def _si(value, unit: str, name: str, *, positive: bool = True) -> float:
+    """A design quantity in SI from a float [SI] or a unit string; > 0 (``positive``) or >= 0."""
+    if isinstance(value, str):
+        v = parse_quantity(value, unit, name)
+    else:
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise StudyError(f"{name}: {value!r} is not a number or a quantity string") from None
+    if not np.isfinite(v) or v < 0 or (positive and v == 0):
+        raise StudyError(f"{name}: {value!r} must be {'> 0' if positive else '>= 0'} [{unit}]")
+    return v
+
+
+def resolve_x0(study: Study, d: float, bender: Bender, x0=None) -> float:
+    """x0 [m]: the value given (a length, or the name of a rule: "fail-safe" eq (34), "minimum"
+    the smallest x0 >= 0 meeting (32)), else the study's x0 rule (a range's smallest value
+    otherwise)."""
+    rule = x0 if x0 in ("fail-safe", "minimum") else None
+    if x0 is not None and rule is None:
+        return _si(x0, "m", "x0", positive=False)
+    stage = study.stage()
+    rule = rule or study.design_space.x0_rule
+    if rule == "minimum":
+        return float(stage.x0_minimum(d, bender.F_b_max, bender.k_rb))
+    if rule == "fail-safe" or rule is None and study.fail_safe:
+        return float(stage.x0_failsafe(d, bender.k_rb))
+    return float(study.design_space.x0.values().min())
+
+
+def make_design(study: Study, *, A_r0, d, bender, x0=None) -> Design:
+    """A :class:`Design` from SI floats or unit strings and a bender name (or Bender)."""
+    A = _si(A_r0, "m^2", "A_r0")
+    D = _si(d, "m", "d")
+    b = bender if isinstance(bender, Bender) else study.catalog[bender]
+    return Design(A, D, b, resolve_x0(study, D, b, x0))
+
+
+def design_columns(stage: Stage, A_r0, d, benders, x0, *, fail_safe: bool) -> dict:
+    """The design-table columns (one row per element of the broadcast inputs, display units) as a
+    dict of arrays: :func:`explorer.analysis.survey.ranking.design_table` is its pandas table; ``evaluate`` of one
+    design needs no pandas.
+
+    ``benders`` is a sequence of :class:`explorer.physics.params.Bender`, one per design.
+    """
+    A_r0 = np.atleast_1d(np.asarray(A_r0, dtype=float))
+    n = A_r0.size
+    d = np.broadcast_to(np.asarray(d, dtype=float), (n,))
+    x0 = np.broadcast_to(np.asarray(x0, dtype=float), (n,))
+    L = np.array([b.L_max for b in benders], dtype=float)
+    F = np.array([b.F_b_max for b in benders], dtype=float)
+    K = np.array([b.k_rb for b in benders], dtype=float)
+    o = evaluate_arrays(stage, A_r0, d, L, F, K, x0, fail_safe=fail_safe)
+    # no real operating point (p_r <= p_T): the design-point pressures and flow are not physical
+    for name in ("p_l", "p_r", "qvr_max"):
+        o[name] = np.where(o["violated_bits"] & BIT["operating_point"], np.nan, o[name])
+    f = DISPLAY_FACTOR
+    return {
+        "bender": [b.name for b in benders],
+        "A_r0_mm2": A_r0 * f["mm2"],
+        "d_mm": d * f["mm"],
+        "x0_mm": x0 * f["mm"],
+        "x_max_mm": o["x_max"] * f["mm"],
+        "qvr_max_lpm": o["qvr_max"] * f["lpm"],
+        "stroke_margin_um": o["stroke_margin"] * f["um"],
+        "force_margin_N": o["force_margin"],
+        "meter_ratio": o["meter_ratio"],
+        "q_null_lpm": o["q_null"] * f["lpm"],
+        "x_null_um": o["x_null"] * f["um"],
+        "p_l_bar": o["p_l"] * f["bar"],
+        "p_r_bar": o["p_r"] * f["bar"],
+        "F_flow0_N": o["F_flow0"],
+        "x0_failsafe_mm": o["x0_failsafe"] * f["mm"],
+        "Q_max_lpm": np.full(n, stage.Q_max * f["lpm"]),
+        "L_max_um": L * f["um"],
+        "F_b_max_N": F,
+        "k_rb_N_per_um": K * 1e-6,
+        "g_operating_point": o["g_operating_point"],
+        "g_stroke": o["g_stroke"],
+        "g_force": o["g_force"],
+        "g_meter": o["g_meter"],
+        "g_fail_safe": o["g_fail_safe"],
+        "feasible": o["feasible"],
+        "violated": violated_names(o["violated_bits"]),
+    }
+
+
+def design_record(row) -> dict:
+    """A design-table row as a JSON-ready dict (``violated`` as a list)."""
+    out = {}
+    for k, v in row.items():
+        if isinstance(v, (np.floating, float)):
+            v = float(v)
+            out[k] = v if np.isfinite(v) else None
+        elif isinstance(v, (np.integer,)):
+            out[k] = int(v)
+        elif isinstance(v, (np.bool_, bool)):
+            out[k] = bool(v)
+        else:
+            out[k] = v
+    out["violated"] = [s for s in str(out.get("violated", "") or "").split(";") if s]
+    return out
+
+
+def evaluate(study: Study, *, A_r0, d, bender, x0=None) -> dict:
+    """Every output and margin of one design, in display units (the ``evaluate --json`` keys).
+
+    Parameters
+    ----------
+    study : Study
+    A_r0 : float [m^2] or str ("0.1 mm^2")
+    d : float [m] or str ("1 mm")
+    bender : str or Bender
+    x0 : float [m], str, or None for the study's x0 rule
+    """
+    des = make_design(study, A_r0=A_r0, d=d, bender=bender, x0=x0)
+    cols = design_columns(study.stage(), des.A_r0, des.d, [des.bender], des.x0, fail_safe=study.fail_safe)
+    return design_record({k: v[0] for k, v in cols.items()})

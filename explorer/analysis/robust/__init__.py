@@ -1,0 +1,1 @@
+"""Manufacturing tolerances, the yield, the robust ranking and the recommendation."""

@@ -1,0 +1,1 @@
+"""The design space swept and ranked through the simplified model."""

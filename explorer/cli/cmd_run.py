@@ -1,0 +1,119 @@
+"""``explorer run STUDY``: sweep, rank and confirm a study; write every output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from explorer.analysis.survey.diagnosis import no_feasible_diagnosis
+from explorer.cli.common import CONFIRMED_COLUMNS, SUMMARY_COLUMNS, print_table, say
+from explorer.core.errors import (
+    EXIT_NO_FEASIBLE_DESIGN,
+    EXIT_OK,
+    EXIT_SIMULATIONS_FAILED,
+    EXIT_YIELD_NOT_MET,
+    StudyError,
+)
+from explorer.inputs.study import load_study
+from explorer.inputs.study.requirements import requirements_lines
+from explorer.pipeline import run_pipeline
+
+
+def add_arguments(r) -> None:
+    r.add_argument("study", help="study file (TOML)")
+    r.add_argument("--out", help="output directory (default results/<study name>)")
+    r.add_argument("--jobs", type=int, help="parallel simulations (default: the study's, else 2)")
+    r.add_argument(
+        "--backend", choices=("loky", "serial", "dask"), help="where simulations run (default loky)"
+    )
+    r.add_argument(
+        "--scheduler",
+        help="dask scheduler address, e.g. tcp://HOST:8786, or 'from-study' to use the "
+        "study file's [execution].scheduler (a study's address is never used "
+        "unconfirmed: dask runs pickled code); implies --backend dask; without it "
+        "--backend dask starts a LocalCluster of --jobs workers",
+    )
+    r.add_argument("--no-confirm", action="store_true", help="sweep and rank only, no full-model runs")
+
+
+def confirmed_what(sources) -> str:
+    """What the confirmed designs are, from their ``source`` column: "the top 5 designs, the
+    optimiser's optimum and 1 reference design of the study" (a reference design is not one of
+    the top designs)."""
+    sources = list(sources)
+    n_opt, n_ref = sources.count("optimiser"), sources.count("reference")
+    n_top = len(sources) - n_opt - n_ref
+    parts = [f"the top {n_top} design{'s' if n_top != 1 else ''}"] if n_top else []
+    if n_opt:
+        parts.append("the optimiser's optimum")
+    if n_ref:
+        parts.append(f"{n_ref} reference design{'s' if n_ref != 1 else ''} of the study")
+    return (
+        ", ".join(parts[:-1]) + " and " + parts[-1]
+        if len(parts) > 1
+        else (parts[0] if parts else "no design")
+    )
+
+
+def run(args) -> int:
+    study = load_study(args.study)
+    if args.scheduler and args.backend not in (None, "dask"):
+        raise StudyError(f"--scheduler {args.scheduler} needs --backend dask (got --backend {args.backend})")
+    backend = "dask" if args.scheduler and args.backend is None else args.backend
+    if args.jobs is not None and args.jobs < 1:
+        raise StudyError(f"--jobs {args.jobs}: at least 1")
+    out = Path(args.out) if args.out else Path("results") / study.name
+    res = run_pipeline(
+        study,
+        out,
+        backend=backend,
+        jobs=args.jobs,
+        scheduler=args.scheduler,
+        confirm_top=0 if args.no_confirm else None,
+    )
+    s = res.study_result.summary()
+    print(f"study {study.name!r} ({study.source}), hash {study.content_hash()[:12]}")
+    say(
+        f"{s['points']} design points, {s['feasible']} feasible; violations: "
+        + ", ".join(f"{k} {v}" for k, v in s["violations"].items())
+    )
+    if not s["feasible"]:
+        say(no_feasible_diagnosis(res.study_result, res.optimum))
+    elif res.confirmed is None:
+        print(
+            f"top {min(study.ranking.top_k, s['feasible'])} designs "
+            f"(Pareto front of {s['pareto_front']} on qvr_max and stroke margin):"
+        )
+        print_table(res.study_result.top, SUMMARY_COLUMNS)
+    else:
+        n_tests = len(res.tasks) // max(len(res.confirmed), 1)
+        what = confirmed_what(res.confirmed["source"])
+        print(
+            f"confirmed {what} with {n_tests} full-model tests each "
+            f"({res.computed} simulations run, {len(res.tasks) - res.computed} from the cache):"
+        )
+        say("\n".join(requirements_lines(res.requirements)))
+        print_table(res.confirmed, CONFIRMED_COLUMNS)
+    if res.optimum is not None:
+        o = res.optimum
+        say(
+            "optimiser: "
+            + (o.optimum.get("why_not_better", "") if o.feasible else o.optimum.get("message", ""))
+        )
+    rec = res.recommendation  # one design to build, and why
+    if rec and rec.get("design"):
+        say("recommendation: " + " ".join(rec["sentences"][:2]))
+        if rec.get("warning"):
+            say("warning: " + rec["warning"])
+    for name, path in res.files.items():
+        print(f"{name}: {path}")
+    say("timings: " + ", ".join(f"{k[:-2]} {v:.2f} s" for k, v in res.timings.items()))
+    if not s["feasible"]:
+        print(f"the study is valid but has no feasible design (exit status {EXIT_NO_FEASIBLE_DESIGN})")
+        return EXIT_NO_FEASIBLE_DESIGN
+    if res.n_failures:
+        print(f"completed with {res.n_failures} failures (see the 'failures' column of confirmed.csv)")
+        return EXIT_SIMULATIONS_FAILED
+    print("completed with 0 failures")
+    if rec and rec.get("design") and rec.get("yield_required") and not rec.get("meets_min_yield"):
+        return EXIT_YIELD_NOT_MET
+    return EXIT_OK

@@ -1,0 +1,2 @@
+"""Foundation: errors, units, atomic file output, output directories, worker processes, compiled-kernel
+support, the version. Imports nothing else of the explorer."""

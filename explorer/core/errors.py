@@ -1,0 +1,61 @@
+"""Errors a user can cause and fix: each names the file, the field, the value and what is allowed."""
+
+from __future__ import annotations
+
+__all__ = [
+    "ExplorerError",
+    "StudyError",
+    "CatalogError",
+    "UnitError",
+    "NoFeasibleDesign",
+    "EXIT_OK",
+    "EXIT_USER_ERROR",
+    "EXIT_SIMULATIONS_FAILED",
+    "EXIT_NO_FEASIBLE_DESIGN",
+    "EXIT_INTERRUPTED",
+    "EXIT_YIELD_NOT_MET",
+]
+
+# Exit statuses of the command line (documented in the README, "Exit statuses"); every command
+# returns one of these, never a bare number.
+#: the command did what was asked
+EXIT_OK = 0
+#: a user's mistake (study, catalog, option, missing file): one line naming what is wrong
+EXIT_USER_ERROR = 2
+#: the run completed but some full-model simulations failed (their rows say why)
+EXIT_SIMULATIONS_FAILED = 3
+#: the study is valid but no design of its design space is feasible (the message and the report
+#: carry the optimiser's diagnosis; no ranking is claimed)
+EXIT_NO_FEASIBLE_DESIGN = 4
+#: the run completed, designs are feasible, but none meets [ranking] min_yield under the study's
+#: [tolerances]: the highest-yield design is recommended with a warning naming the tolerance and
+#: the constraint that prevent it (recommendation.json, the report's first section)
+EXIT_YIELD_NOT_MET = 5
+#: stopped by Ctrl-C (128 + SIGINT, the shell's convention)
+EXIT_INTERRUPTED = 130
+
+
+class ExplorerError(Exception):
+    """Base of the errors the command line reports as one line, without a traceback."""
+
+
+class StudyError(ExplorerError, ValueError):
+    """A study file (or a value given for one) is wrong."""
+
+
+class UnitError(StudyError):
+    """A quantity has no unit, an unknown unit or the wrong dimension."""
+
+
+class CatalogError(ExplorerError, KeyError):
+    """A bender catalog is malformed, or a bender name is unknown."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class NoFeasibleDesign(ExplorerError):
+    """The study is valid but none of its designs meets every constraint. The message says which
+    constraints rule the design space out (and, when the optimiser ran, its diagnosis, e.g. the
+    smallest A_r0 with an operating point); the command line exits with
+    :data:`EXIT_NO_FEASIBLE_DESIGN`."""

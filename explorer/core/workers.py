@@ -1,0 +1,73 @@
+"""Worker processes die with the run that started them.
+
+A loky worker is a child of the run's process. When the run is killed with SIGKILL it gets no
+chance to shut its pool down: the workers (and, through the pipe they hold, loky's resource
+tracker) used to live on for minutes with the dead run's stdout open, so a caller reading the
+run's output blocked.
+
+The pool is started with :func:`die_with_parent` as its initializer (:func:`loky_kwargs`). It
+records the worker's parent pid (and the run's pid, passed by the run: if the run died before
+the worker started, the worker exits at once) and starts a daemon thread that polls ``os.getppid()`` every
+:data:`POLL_S` seconds; when the parent has gone (the worker is re-parented to init or to a
+sub-reaper, so the pid changes) the thread ends the worker with ``os._exit``. The resource
+tracker then sees its pipe close and exits by itself.
+
+Why a thread and not ``prctl(PR_SET_PDEATHSIG)``: Linux sends the death signal when the
+*thread* that forked the worker exits, not the process; loky starts workers from whichever
+thread first submits work (here a pre-warming thread that ends at once) and from its manager
+thread, so the signal would kill healthy workers of a live run. The thread works on every
+POSIX system. Its limit: it needs the GIL, so a worker inside one long compiled call notices
+the death only when that call returns (a full-model simulation is milliseconds to seconds).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+__all__ = ["die_with_parent", "loky_kwargs", "POLL_S"]
+
+#: seconds between two looks at the parent pid (the issue asks for "gone 5 s later")
+POLL_S = 0.25
+
+_started = False
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
+
+
+def _watch(parent: int) -> None:
+    stop = threading.Event()
+    while not stop.wait(POLL_S):
+        if os.getppid() != parent:
+            os._exit(1)  # the run is gone: nobody will read this worker's results
+
+
+def die_with_parent(run_pid: int | None = None) -> None:
+    """Initializer of a worker process: exit when the process that started it dies.
+
+    ``run_pid`` is the pid of the run that starts the pool; when the worker's parent is not
+    that process and that process no longer exists, the run died before this worker started.
+    """
+    global _started
+    if _started:
+        return
+    _started = True
+    parent = os.getppid()
+    if run_pid is not None and parent != run_pid and not _alive(run_pid):
+        os._exit(1)
+    threading.Thread(target=_watch, args=(parent,), name="explorer-parent-watch", daemon=True).start()
+
+
+def loky_kwargs() -> dict:
+    """Keyword arguments for ``joblib.Parallel(backend="loky", ...)``: every pool of a run is
+    started with the same ones (this process's pid), so that joblib reuses one executor
+    instead of restarting it."""
+    return {"initializer": die_with_parent, "initargs": (os.getpid(),)}

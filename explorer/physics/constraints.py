@@ -1,0 +1,292 @@
+"""One design, or a broadcast array of designs, through the simplified model and the
+constraints (31)–(34) of [1].
+
+Each constraint is a named margin normalised so that ``g <= 0`` is feasible:
+
+==================  =================================================  ========
+name                g                                                  eq
+==================  =================================================  ========
+``operating_point`` (p_T − p_r)/(p_P − p_T): a real operating point    (27)–(29)
+``stroke``          (x_max + x0)/L_max − 1                             (31)
+``force``           F_flow0/(F_b,max + k_rb·x0) − 1                    (32)
+``meter``           4·x_max/d − 1  (the gap, not the nozzle, meters)   (33)
+``fail_safe``       1 − x0/x0_fail-safe  (optional)                    (34)
+==================  =================================================  ========
+
+beside the physical margins a designer reads: stroke margin L_max − x_max − x0 [m], force
+margin F_b,max + k_rb·x0 − F_flow0 [N] and meter ratio (π d²/4)/(π d x_max) = d/(4 x_max).
+
+References
+----------
+.. [1] P. Tamburrano et al., Energies 13(9) 2267, 2020. doi:10.3390/en13092267
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from explorer.physics import simplified as sm
+from explorer.physics.params import MainStage, Oil, OperatingPoint, quantity
+
+__all__ = ["Stage", "Constraints", "CONSTRAINTS", "evaluate_arrays", "violated_names", "bits_to_names"]
+
+#: constraint names in bit order (bit i set = constraint i violated)
+CONSTRAINTS = ("operating_point", "stroke", "force", "meter", "fail_safe")
+#: what each constraint says, for sentences (diagnosis, recommendation); legends use shorter forms
+CONSTRAINT_MEANING = {
+    "operating_point": "the operating point, p_r > p_T (eqs 27-29)",
+    "stroke": "the bender stroke, x_max + x0 <= L_max (eq 31)",
+    "force": "the blocking force, F_flow0 <= F_b,max + k_rb x0 (eq 32)",
+    "meter": "gap metering, x_max < d/4 (eq 33)",
+    "fail_safe": "the fail-safe closure, k_rb x0 >= 1.2 F_flow0 (eq 34)",
+}
+BIT = {name: 1 << i for i, name in enumerate(CONSTRAINTS)}
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Which inequalities apply (study section ``[constraints]``)."""
+
+    fail_safe: bool | None = field(
+        default=None,
+        metadata={
+            "doc": "require x0 >= the fail-safe value of eq (34); default: true when the x0 rule is "
+            '"fail-safe", false otherwise'
+        },
+    )
+    fail_safe_factor: float = quantity(1.2, "", "1.2", "safety factor of eq (34) (allows for hysteresis)")
+
+
+#: Bouc-Wen coefficients of the full model's defaults (explorer.physics.transient.model_params.Pilot: alpha*d_v
+#: = 0.24, beta = delta = 0.012 1/V; a test holds them equal) and the largest drive swing the
+#: tests can make: 0 -> 100 V -> 0, the amplifier's V_max, which the saturated PID output
+#: (u_max K_a = 5 V x 20) commands; three drives as the cyclic step tests' default repeats.
+BOUC_WEN_DEFAULTS = {"alpha_dv": 0.24, "beta": 0.012, "delta": 0.012, "V_swing": 100.0, "cycles": 3}
+
+#: Default hysteresis remnant |n| [V] at null after motion, eq (24) integrated over
+#: BOUC_WEN_DEFAULTS (7.99 V; 7.75 V after a single drive): the largest the tests can leave,
+#: so the simplified null leakage is the worst after motion (the paper's design measures
+#: 5.4 V after its 1 mm step, whose drive peaks at 76 V). A declared parameter of Stage.
+REMNANT_VOLTAGE = float(abs(sm.bouc_wen_remnant_eq24(**BOUC_WEN_DEFAULTS)))
+
+
+@lru_cache(maxsize=256)
+def remnant_voltage(alpha_dv: float, beta: float, delta: float, V_swing: float, cycles: int) -> float:
+    """|n| [V] of eq (24) after ``cycles`` drives 0 -> V_swing -> 0 (cached: a study's stage asks
+    for it with the same coefficients many times)."""
+    return float(abs(sm.bouc_wen_remnant_eq24(alpha_dv, beta, delta, V_swing, cycles)))
+
+
+@dataclass(frozen=True)
+class Stage:
+    """The scalar inputs of the simplified model: main stage, operating point, oil, seat roughness.
+
+    Derived quantities that do not depend on the pilot design are properties.
+    """
+
+    main_stage: MainStage = MainStage()
+    operating_point: OperatingPoint = OperatingPoint()
+    oil: Oil = Oil()
+    roughness: float = 1e-6  # seat roughness r of eq (16) [m]
+    fail_safe_factor: float = 1.2
+    #: hysteresis remnant |n| [V] of eq (24) at null after motion; remnant force K_dv·|n| (eq 23)
+    #: pushes the valve open (REMNANT_VOLTAGE: the default and its source); 0: no remnant
+    remnant_voltage: float = REMNANT_VOLTAGE
+    #: V_max of the benders [V]: K_dv = F_b,max / V_max, eq (23) (Table 4: 100 V for the CMBR series)
+    drive_voltage: float = 100.0
+    #: p of the smooth minimum of curtain and bore area, as the full model's pilot.bore_exponent;
+    #: <= 0: no bore limit
+    bore_exponent: float = 16.0
+
+    def F_remnant(self, F_b_max):
+        """Hysteresis remnant force at null [N], eqs (23)-(24): K_dv·|n| = F_b,max/V_max·|n|."""
+        return np.asarray(F_b_max, dtype=float) / self.drive_voltage * abs(self.remnant_voltage)
+
+    def null_state(self, A_r0, d, k_rb, x0, F_b_max, x_max):
+        """Opening x_null [m] and leakage q_null [m^3/s] per valve at null, seated or floating:
+        :func:`explorer.physics.simplified.null_float_eq11_14_18` with the remnant force."""
+        op, oil = self.operating_point, self.oil
+        return sm.null_float_eq11_14_18(
+            A_r0,
+            d,
+            self.roughness,
+            k_rb,
+            x0,
+            self.F_remnant(F_b_max),
+            x_max,
+            op.supply_pressure,
+            op.tank_pressure,
+            oil.density,
+            oil.discharge_coefficient,
+            self.bore_exponent,
+        )
+
+    @property
+    def delta_F(self) -> float:
+        """Flow force plus damping at the design point, eq (27) [N]."""
+        ms, op, oil = self.main_stage, self.operating_point, self.oil
+        return float(
+            sm.spool_load_eq27(
+                oil.discharge_coefficient,
+                ms.slot_width,
+                ms.max_stroke,
+                op.supply_pressure,
+                op.tank_pressure,
+                ms.flow_angle,
+                ms.damping,
+                ms.max_velocity,
+            )
+        )
+
+    @property
+    def Q_max(self) -> float:
+        """Main flow at X_max, eq (5) [m^3/s]."""
+        ms, op, oil = self.main_stage, self.operating_point, self.oil
+        return float(
+            sm.Q_max_eq5(
+                oil.discharge_coefficient,
+                ms.slot_width,
+                ms.max_stroke,
+                op.supply_pressure,
+                op.tank_pressure,
+                oil.density,
+            )
+        )
+
+    @property
+    def A_r0_min(self) -> float:
+        """A_r0 below which there is no real operating point (p_r <= p_T) [m^2]."""
+        ms, op, oil = self.main_stage, self.operating_point, self.oil
+        return float(
+            sm.A_r0_no_operating_point(
+                self.delta_F,
+                ms.max_velocity,
+                ms.A_s,
+                op.supply_pressure,
+                op.tank_pressure,
+                oil.density,
+                oil.discharge_coefficient,
+            )
+        )
+
+    def ar0_quantities(self, A_r0):
+        """p_l, p_r [Pa], qvr_max [m^3/s], h = x_max·d [m^2] and the operating flag, per A_r0."""
+        ms, op, oil = self.main_stage, self.operating_point, self.oil
+        A_r0 = np.asarray(A_r0, dtype=float)
+        C_D, rho = oil.discharge_coefficient, oil.density
+        p_l = sm.p_l_eq28(A_r0, ms.max_velocity, ms.A_s, op.supply_pressure, rho, C_D)
+        p_r = sm.p_r_eq27(p_l, self.delta_F, ms.A_s)
+        operating = p_r > op.tank_pressure
+        # where p_r < p_T eq (30) still evaluates (p_P - p_r > 0); h is inf there
+        qvr = sm.qvr_max_eq30(A_r0, p_r, ms.max_velocity, ms.A_s, op.supply_pressure, rho, C_D)
+        h = sm.gap_coefficient(qvr, p_r, op.tank_pressure, rho, C_D)
+        return p_l, p_r, qvr, h, operating
+
+    def F_flow0(self, d):
+        op = self.operating_point
+        return sm.F_flow0_eq18(np.asarray(d, dtype=float), op.supply_pressure, op.tank_pressure)
+
+    def x0_failsafe(self, d, k_rb):
+        op = self.operating_point
+        return sm.x0_failsafe_eq34(
+            np.asarray(d, dtype=float), k_rb, op.supply_pressure, op.tank_pressure, self.fail_safe_factor
+        )
+
+    def x0_minimum(self, d, F_b_max, k_rb):
+        op = self.operating_point
+        return sm.x0_minimum_eq32(
+            np.asarray(d, dtype=float), F_b_max, k_rb, op.supply_pressure, op.tank_pressure
+        )
+
+    def q_null(self, A_r0, d):
+        op, oil = self.operating_point, self.oil
+        return sm.q_null_eq11_14_16(
+            A_r0,
+            d,
+            self.roughness,
+            op.supply_pressure,
+            op.tank_pressure,
+            oil.density,
+            oil.discharge_coefficient,
+        )
+
+
+def evaluate_arrays(stage: Stage, A_r0, d, L_max, F_b_max, k_rb, x0, *, fail_safe=False) -> dict:
+    """Every output of the simplified model and every margin, for broadcast inputs (SI).
+
+    Parameters
+    ----------
+    stage : Stage
+    A_r0 : fixed-orifice area [m^2]
+    d : nozzle diameter [m]
+    L_max, F_b_max, k_rb : bender free stroke [m], blocking force [N], stiffness [N/m]
+    x0 : pre-compression [m]
+    fail_safe : bool
+        Whether the fail-safe condition (34) is a constraint.
+
+    Returns
+    -------
+    dict of numpy arrays, all of the broadcast shape: ``p_l, p_r`` [Pa], ``qvr_max`` [m^3/s],
+    ``x_max`` [m] (NaN where there is no operating point), ``F_flow0`` [N], ``x0``,
+    ``x0_failsafe`` [m], ``q_null`` [m^3/s] (leakage per valve at null after motion: the valve
+    floats off its seat where k_rb·x0 is below the pressure force on the seat plus the
+    hysteresis remnant force, :meth:`Stage.null_state`), ``x_null`` [m] (its opening there, 0
+    when seated), ``q_null_seated`` [m^3/s] (the leakage if it were seated, eqs 11, 14, 16),
+    ``F_remnant`` [N] (K_dv·|n|), ``stroke_margin`` [m], ``force_margin`` [N],
+    ``meter_ratio`` [-], ``g_<name>`` for each constraint, ``violated_bits`` (uint8) and
+    ``feasible`` (bool).
+    """
+    A_r0, d, L_max, F_b_max, k_rb, x0 = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (A_r0, d, L_max, F_b_max, k_rb, x0))
+    )
+    op = stage.operating_point
+    p_l, p_r, qvr, h, operating = stage.ar0_quantities(A_r0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x_max = np.where(operating, h / d, np.nan)
+        F0 = stage.F_flow0(d)
+        x0_fs = stage.x0_failsafe(d, k_rb)
+        out = {
+            "p_l": p_l,
+            "p_r": p_r,
+            "qvr_max": qvr,
+            "x_max": x_max,
+            "F_flow0": F0,
+            "x0": x0,
+            "x0_failsafe": x0_fs,
+            "q_null_seated": stage.q_null(A_r0, d),
+            "stroke_margin": L_max - x_max - x0,
+            "force_margin": F_b_max + k_rb * x0 - F0,
+            "meter_ratio": d / (4.0 * x_max),
+            "g_operating_point": (op.tank_pressure - p_r) / (op.supply_pressure - op.tank_pressure),
+            "g_stroke": (x_max + x0) / L_max - 1.0,
+            "g_force": F0 / (F_b_max + k_rb * x0) - 1.0,
+            "g_meter": 4.0 * x_max / d - 1.0,
+            "g_fail_safe": 1.0 - x0 / x0_fs,
+        }
+    out["F_remnant"] = np.broadcast_to(stage.F_remnant(F_b_max), A_r0.shape)
+    out["x_null"], out["q_null"] = stage.null_state(A_r0, d, k_rb, x0, F_b_max, x_max)
+    bits = np.where(operating, 0, BIT["operating_point"]).astype(np.uint8)
+    ok = operating
+    bits |= np.where(ok & (out["g_stroke"] > 0), BIT["stroke"], 0).astype(np.uint8)
+    bits |= np.where(out["g_force"] > 0, BIT["force"], 0).astype(np.uint8)
+    bits |= np.where(ok & (out["g_meter"] >= 0), BIT["meter"], 0).astype(np.uint8)
+    if fail_safe:
+        bits |= np.where(x0 < x0_fs, BIT["fail_safe"], 0).astype(np.uint8)
+    out["violated_bits"] = bits
+    out["feasible"] = bits == 0
+    return out
+
+
+def bits_to_names(bits: int) -> list[str]:
+    """Names of the constraints set in a violation bit mask."""
+    return [name for name in CONSTRAINTS if int(bits) & BIT[name]]
+
+
+def violated_names(bits) -> np.ndarray:
+    """Array of ``"stroke;meter"``-style strings, one per element of ``bits`` ("" when feasible)."""
+    bits = np.asarray(bits)
+    table = np.array([";".join(bits_to_names(b)) for b in range(1 << len(CONSTRAINTS))], dtype=object)
+    return table[bits.astype(np.intp)]

@@ -1,0 +1,587 @@
+"""Tuning and bands in the pipeline.
+
+* :func:`tune_tasks`: with ``[tuning] mode = "auto"`` each confirmed design's controller is
+  tuned on the full model (:func:`explorer.analysis.control.tuning.tune_system`, a design is one job) before its
+  tests run; the confirmation's tasks are rebuilt with the tuned controller, so the tuned gains
+  are part of every cache key. The jobs run in joblib's loky pool, the one the confirmation's
+  simulations use (``[execution] backend = "loky"``, ``jobs``), or in this process (serial,
+  one design, or a dask backend: the tuning's own batches are short); each design's result is
+  cached in ``cache/tuning/<key>.json`` (key: the design, the tests, the requirements, the
+  tuning settings and the code).
+* :func:`band_results`: with ``[unknowns] enabled`` every confirmed design's tests also run at
+  the Sobol sample of the unknowns (:mod:`explorer.analysis.control.bands`); the nominal point is the
+  confirmation's own run. Runs cached in ``cache/bands/<key>.json``.
+* :func:`add_tuning_columns`, :func:`add_band_columns`, :func:`robust_verdicts`: the columns
+  of ``confirmed.csv`` (gains; ``<metric>_at_<test>_min`` / ``_max``; the requirements at the
+  band's worst case, which decide the status with ``[unknowns] robust = true``);
+  :func:`bands_table`: ``bands.csv``, one row per design, test and metric.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from joblib import Parallel, delayed
+
+from explorer.analysis.control.bands import band_from_runs, sample_unknowns
+from explorer.analysis.control.tuning import GAINS, TuningSpec, step_tests, tune_system
+from explorer.core.io import write_csv_atomic, write_text_atomic
+from explorer.core.sources import source_hash
+from explorer.core.workers import loky_kwargs  # every loky pool: workers exit when the run dies
+from explorer.physics.transient import StepTest
+from explorer.physics.unknowns import apply_unknowns, nominal_values
+from explorer.pipeline.executors import band_one, stoppable_batches
+from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
+
+__all__ = [
+    "tune_tasks",
+    "band_results",
+    "band_simulations",
+    "tuning_stage",
+    "band_stage",
+    "add_tuning_columns",
+    "add_band_columns",
+    "robust_verdicts",
+    "bands_table",
+    "BAND_METRICS",
+    "GAIN_COLUMNS",
+    "tuning_version",
+]
+
+#: confirmed.csv columns of the controller: (column, Controller field, display factor from SI)
+GAIN_COLUMNS = (
+    ("K_p_V_per_mm", "K_p", 1e-3),
+    ("K_I_V_per_mm_s", "K_I", 1e-3),
+    ("K_D_V_s_per_mm", "K_D", 1e-3),
+    ("filter_coefficient_per_s", "filter_coefficient", 1.0),
+)
+
+#: metrics whose band goes into confirmed.csv (beyond those a requirement bounds)
+BAND_METRICS = (
+    "rise_time_ms",
+    "overshoot_pct",
+    "settling_time_ms",
+    "steady_state_error_um",
+    "hold_ripple_um",
+    "q_null_lpm",
+    "x_open_max_mm",
+    "v_max_mps",
+    "qv_max_lpm",
+    "phase_lag_deg",
+)
+
+
+def tuning_version() -> str:
+    """The full model's code version and the tuning/sensitivity code, with the requirement checks
+    that score a tuning (explorer.inputs.study.requirements): part of their cache keys."""
+    return source_hash(
+        "explorer.analysis.control.tuning",
+        "explorer.analysis.control.bands",
+        "explorer.physics.unknowns",
+        "explorer.inputs.study.requirements",
+        seed=code_version(),
+    )
+
+
+@dataclass(frozen=True)
+class TuningJob:
+    """What a design's tuning depends on beyond the design: settings, tests, requirements."""
+
+    spec: TuningSpec
+    tests: tuple
+    requirements: tuple
+
+    kind = "tuning"
+
+
+@dataclass(frozen=True)
+class BandRun:
+    """A band run: the test, marked so that its key differs from the confirmation's."""
+
+    test: object
+
+    kind = "band"
+
+
+def _read(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _tune_one(system, tests, requirements, spec) -> dict:
+    t0 = time.perf_counter()
+    try:
+        r = tune_system(system, tests, requirements, spec)
+        rec = {
+            "success": True,
+            "message": "",
+            "gains": r.gains,
+            "anti_windup": r.anti_windup,
+            "feasible": r.feasible,
+            "worst_rise_time_ms": r.worst_rise_time_ms,
+            "missed": r.missed,
+            "start_worst_rise_time_ms": r.start_worst_rise_time_ms,
+            "start_missed": r.start_missed,
+            "margin": r.margin,
+            "margin_met": r.margin_met,
+            "margin_missed": r.margin_missed,
+            "n_candidates": r.n_candidates,
+            "n_simulations": r.n_simulations,
+        }
+    except Exception as exc:  # a failed tuning is data: the design keeps the study's gains
+        rec = {
+            "success": False,
+            "message": f"{type(exc).__name__}: {exc}",
+            "feasible": False,
+            "missed": [],
+            "n_simulations": 0,
+        }
+    rec["wall_s"] = time.perf_counter() - t0
+    return rec
+
+
+def _parallel(backend: str, jobs: int, n: int) -> bool:
+    return backend == "loky" and jobs > 1 and n > 1
+
+
+def _first_system(tasks) -> dict:
+    out: dict = {}
+    for t in tasks:
+        out.setdefault(t.rank, t.system)
+    return out
+
+
+def tune_tasks(
+    study, tasks: list[Task], tests, requirements, cache, *, backend: str = "serial", jobs: int = 1
+) -> tuple[list[Task], dict]:
+    """(tasks with each design's tuned controller, rank -> tuning record). ``tests``: the
+    resolved ``[tests]``; ``requirements``: those in force. With ``[tuning] mode = "fixed"``
+    the tasks are returned as they are and each record says so."""
+    tuning = study.tuning
+    systems = _first_system(tasks)
+    if not tuning.auto:
+        return tasks, {
+            rank: {
+                "mode": "fixed",
+                "success": True,
+                "gains": {g: getattr(s.controller, g) for g in GAINS},
+                "anti_windup": s.controller.anti_windup,
+            }
+            for rank, s in systems.items()
+        }
+    spec = TuningSpec(**tuning.spec_kwargs())
+    steps = step_tests(bench_tests(tests))
+    if not steps:
+        return tasks, {
+            rank: {"mode": "fixed", "success": False, "message": "no step test to tune on"}
+            for rank in systems
+        }
+    reqs = tuple(requirements)
+    job = TuningJob(spec, tuple(steps), reqs)
+    version = tuning_version()
+    folder = cache.dir / "tuning"
+    records, todo = {}, []
+    for rank, system in systems.items():
+        key = task_key(system, job, version)
+        rec = _read(folder / f"{key}.json")
+        if rec is None:
+            todo.append((rank, key, system))
+        else:
+            records[rank] = rec
+    if _parallel(backend, jobs, len(todo)):
+        outs = Parallel(n_jobs=jobs, backend="loky", **loky_kwargs())(
+            delayed(_tune_one)(s, steps, reqs, spec) for _r, _k, s in todo
+        )
+    else:
+        outs = [_tune_one(s, steps, reqs, spec) for _r, _k, s in todo]
+    for (rank, key, _s), rec in zip(todo, outs):
+        rec["mode"] = "auto"
+        folder.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(folder / f"{key}.json", json.dumps(rec, indent=1, allow_nan=True))
+        records[rank] = rec
+    version_sim = code_version()
+    out = []
+    for t in tasks:
+        rec = records[t.rank]
+        if not rec.get("success"):
+            out.append(t)
+            continue
+        sysg = t.system.with_(**controller_kwargs(rec))
+        out.append(Task(task_key(sysg, t.test, version_sim), t.rank, t.label, sysg, t.test))
+    return out, records
+
+
+def controller_kwargs(rec: dict) -> dict:
+    """The ``TransientSystem.with_`` arguments of a tuning record's controller."""
+    kw = {f"controller__{g}": float(rec["gains"][g]) for g in GAINS}
+    kw["controller__anti_windup"] = rec["anti_windup"]
+    return kw
+
+
+def _band_plan(study, tasks: list[Task], tests, tuned: dict):
+    """(labelled tests, per_rank {rank: {"system", "tasks"}}, plan {rank: (unknowns, sample)},
+    todo [(rank, point, label, key, system, test)]) of the bands of ``tasks``' designs."""
+    spec = study.unknowns
+    labelled = bench_tests(tests)
+    version = tuning_version()
+    per_rank: dict = {}
+    todo = []
+    for t in tasks:
+        per_rank.setdefault(t.rank, {"system": t.system, "tasks": {}})["tasks"][t.label] = t
+    plan = {}
+    for rank, d in per_rank.items():
+        auto = (tuned.get(rank) or {}).get("mode") == "auto"
+        unknowns = spec.for_tuning(auto)
+        sample = sample_unknowns(unknowns, spec.samples, spec.seed)
+        plan[rank] = (unknowns, sample)
+        # a band run is the design's system with the sample's values of the unknowns: its key is the
+        # design's key for the test and those values (serialising each of the ~100 systems a design
+        # has, the old key, cost a rerun seconds)
+        base = {label: task_key(d["system"], BandRun(test), version) for label, test in labelled}
+        for i, values in enumerate(sample):
+            sys_i = apply_unknowns(d["system"], values, unknowns)
+            vals = json.dumps({k: repr(float(v)) for k, v in sorted(values.items())}, separators=(",", ":"))
+            for label, test in labelled:
+                key = hashlib.sha256(f"{base[label]}|{vals}".encode()).hexdigest()[:32]
+                todo.append((rank, i, label, key, sys_i, test))
+    return labelled, per_rank, plan, todo
+
+
+def band_simulations(
+    study,
+    tasks: list[Task],
+    tests,
+    cache,
+    tuned: dict,
+    *,
+    backend: str = "serial",
+    jobs: int = 1,
+    known: dict | None = None,
+    stop=None,
+) -> dict:
+    """Run (or read from the cache) every band run of ``tasks``' designs; ``{key: record}``, each
+    stored in the cache the moment it returns. ``known``: records already in hand (by key).
+    ``stop``: a threading.Event; once set, no further run is started (those finished are kept).
+    The run calls it early, in the background, as soon as the designs are known, so that the
+    pool does not idle while the optimiser and the confirmation's bookkeeping run here; the band
+    itself (:func:`band_results`) is assembled later from these records."""
+    if not study.unknowns.enabled or not tasks:
+        return {}
+    return _run_band_todo(_band_plan(study, tasks, tests, tuned)[3], cache, backend, jobs, known, stop)
+
+
+def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None, stop=None) -> dict:
+    folder = cache.dir / "bands"
+    recs: dict = {}
+    missing = []
+    for item in todo:
+        rec = (known or {}).get(item[3]) or _read(folder / f"{item[3]}.json")
+        if rec is None:
+            missing.append(item)
+        else:
+            recs[item[3]] = rec
+
+    def store(it, rec):
+        folder.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(folder / f"{it[3]}.json", json.dumps(rec, allow_nan=True))
+        recs[it[3]] = rec
+
+    if _parallel(backend, jobs, len(missing)):
+        for part in stoppable_batches(missing, stop):
+            outs = Parallel(n_jobs=jobs, backend="loky", batch_size=4, **loky_kwargs())(
+                delayed(band_one)(it[4], it[5]) for it in part
+            )
+            for it, rec in zip(part, outs):
+                store(it, rec)
+    else:
+        for it in missing:
+            if stop is not None and stop.is_set():
+                break
+            store(it, band_one(it[4], it[5]))
+    return recs
+
+
+def band_results(
+    study,
+    tasks: list[Task],
+    results: dict,
+    tests,
+    cache,
+    tuned: dict,
+    *,
+    backend: str = "serial",
+    jobs: int = 1,
+    known: dict | None = None,
+) -> dict:
+    """rank -> :class:`explorer.analysis.control.bands.BandResult` of every design of ``tasks`` (their
+    systems as confirmed, tuned or not); ``results``: the confirmation's records (the nominal
+    point); ``known``: band records already run (:func:`band_simulations`). Empty when
+    ``[unknowns]`` is disabled."""
+    if not study.unknowns.enabled:
+        return {}
+    labelled, per_rank, plan, todo = _band_plan(study, tasks, tests, tuned)
+    recs = _run_band_todo(todo, cache, backend, jobs, known)
+    out = {}
+    for rank, d in per_rank.items():
+        unknowns, sample = plan[rank]
+        records = {}
+        for label, _test in labelled:
+            t = d["tasks"].get(label)
+            nom = results.get(t.key) if t is not None else None
+            records[(-1, label)] = _nominal_record(nom, cache, label, labelled)
+        for r, i, label, key, _s, _t in todo:
+            if r == rank:
+                rec = recs[key]
+                env = rec.get("envelope")
+                records[(i, label)] = {
+                    "success": rec.get("success"),
+                    "metrics": rec.get("metrics", {}),
+                    "X_envelope": None if env is None else (np.array(env[0]), np.array(env[1])),
+                }
+        out[rank] = band_from_runs(records, labelled, unknowns, sample, nominal_values(d["system"], unknowns))
+    return out
+
+
+def _nominal_record(rec, cache, label, labelled) -> dict:
+    """The confirmation's record of a test as a band record (its X envelope from the history)."""
+    if not rec or not rec.get("success"):
+        return {"success": False, "metrics": {}, "X_envelope": None}
+    env = None
+    hf = rec.get("history_file")
+    test = dict(labelled).get(label)
+    if hf and isinstance(test, StepTest):
+        path = cache.dir.parent / hf
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                t = np.asarray(data["t_ms"]) * 1e-3
+                X = np.asarray(data["X_mm"]) * 1e-3
+            tt = np.linspace(float(t[0]), float(t[-1]), 600)
+            env = (tt, np.interp(tt, t, X))
+        except (OSError, KeyError, ValueError):
+            env = None
+    return {"success": True, "metrics": rec.get("metrics", {}), "X_envelope": env}
+
+
+def add_tuning_columns(confirmed: pd.DataFrame, tuned: dict) -> pd.DataFrame:
+    """confirmed.csv with the controller of each design: ``tuning`` (auto/fixed), the gains in
+    display units (:data:`GAIN_COLUMNS`), ``anti_windup``, and for a tuned design
+    ``tuning_feasible``, ``tuning_missed`` (the step requirements as written the best gains
+    miss, a set point never reached on a repeat included, named by its repeat),
+    ``tuning_margin_met`` (they also meet the requirements tightened by ``[tuning] margin``,
+    which the search aimed at), ``tuning_simulations`` and ``fixed_worst_rise_time_ms`` (the
+    study's gains, for comparison)."""
+    if confirmed is None or not len(confirmed):
+        return confirmed
+    cols: dict = {
+        c: []
+        for c in (
+            "tuning",
+            *[g[0] for g in GAIN_COLUMNS],
+            "anti_windup",
+            "tuning_feasible",
+            "tuning_missed",
+            "tuning_margin_met",
+            "tuning_simulations",
+            "fixed_worst_rise_time_ms",
+        )
+    }
+    for rank in confirmed["rank"]:
+        rec = tuned.get(int(rank)) or {}
+        gains = rec.get("gains") or {}
+        cols["tuning"].append(rec.get("mode", ""))
+        for col, g, f in GAIN_COLUMNS:
+            cols[col].append(float(gains[g]) * f if g in gains else math.nan)
+        cols["anti_windup"].append(rec.get("anti_windup", ""))
+        auto = rec.get("mode") == "auto"
+        cols["tuning_feasible"].append(bool(rec.get("feasible")) if auto else None)
+        cols["tuning_missed"].append(
+            "; ".join(rec.get("missed", []))
+            if auto
+            else (rec.get("message", "") if not rec.get("success", True) else "")
+        )
+        cols["tuning_margin_met"].append(bool(rec.get("margin_met")) if auto else None)
+        cols["tuning_simulations"].append(int(rec.get("n_simulations", 0)) if auto else 0)
+        cols["fixed_worst_rise_time_ms"].append(
+            rec.get("start_worst_rise_time_ms", math.nan) if auto else math.nan
+        )
+    out = confirmed.copy()
+    for k, v in cols.items():
+        out[k] = v
+    return out
+
+
+def _band_metric_names(requirements) -> list[str]:
+    names = list(BAND_METRICS)
+    for r in requirements:
+        if r.metric not in names:
+            names.append(r.metric)
+    return names
+
+
+def add_band_columns(confirmed: pd.DataFrame, bands: dict, requirements=()) -> pd.DataFrame:
+    """confirmed.csv with ``<metric>_at_<test>_min`` and ``_max`` for the metrics of
+    :data:`BAND_METRICS` and every metric a requirement bounds (the nominal is
+    ``<metric>_at_<test>``), and ``band_samples`` (sample points, the nominal excluded)."""
+    if confirmed is None or not len(confirmed) or not bands:
+        return confirmed
+    names = set(_band_metric_names(requirements))
+    new: dict = {}
+    for i, rank in enumerate(confirmed["rank"]):
+        br = bands.get(int(rank))
+        if br is None:
+            continue
+        new.setdefault("band_samples", {})[i] = len(br.sample)
+        new.setdefault("band_failed_runs", {})[i] = br.n_failed
+        for b in br.bands:
+            if b.metric in names:
+                new.setdefault(f"{b.metric}_at_{b.test}_min", {})[i] = b.min
+                new.setdefault(f"{b.metric}_at_{b.test}_max", {})[i] = b.max
+    out = confirmed.copy()
+    for col, vals in new.items():
+        out[col] = [vals.get(i, math.nan) for i in range(len(out))]
+    return out
+
+
+def robust_verdicts(confirmed: pd.DataFrame, bands: dict, requirements, robust: bool) -> pd.DataFrame:
+    """The requirements checked at the band's worst case (the largest value against an upper
+    bound, the smallest against a lower one, both for a range): ``robust_status`` (pass/fail,
+    "" without a band) and ``robust_failed``. With ``robust`` a design that passes at the
+    nominal but not over the band becomes ``fail`` (``confirmed_status``, ``requirements_pass``
+    and ``failed_requirements`` say so); a nominal failure stays a failure."""
+    if confirmed is None or not len(confirmed) or not bands:
+        return confirmed
+    status, failed = [], []
+    for rank in confirmed["rank"]:
+        br = bands.get(int(rank))
+        if br is None:
+            status.append("")
+            failed.append("")
+            continue
+        index = {(b.test, b.metric): b for b in br.bands}
+        fails = []
+        for r in requirements:
+            b = index.get((r.test, r.metric))
+            if b is None:
+                continue
+            values = []
+            if r.max is not None:
+                values.append(b.max)
+            if r.min is not None:
+                values.append(b.min)
+            for v in values:
+                verdict, detail = r.verdict(v)
+                if verdict != "met":
+                    fails.append(f"{r.name} at the band's worst case: {detail}")
+                    break
+        status.append("fail" if fails else "pass")
+        failed.append("; ".join(fails))
+    out = confirmed.copy()
+    out["robust_status"] = status
+    out["robust_failed"] = failed
+    if robust:
+        demote = (out["confirmed_status"] == "pass") & (out["robust_status"] == "fail")
+        out.loc[demote, "confirmed_status"] = "fail"
+        if "requirements_pass" in out:
+            out.loc[demote, "requirements_pass"] = False
+        if "failed_requirements" in out:
+            out.loc[demote, "failed_requirements"] = out.loc[demote, "robust_failed"]
+    return out
+
+
+def bands_table(bands: dict, confirmed: pd.DataFrame | None = None) -> pd.DataFrame:
+    """bands.csv: rank, bender, test, metric, nominal, min, max, driver (the unknown most
+    rank-correlated with the metric), rho."""
+    rows = []
+    bender = {}
+    if confirmed is not None and len(confirmed):
+        bender = dict(zip(confirmed["rank"], confirmed["bender"]))
+    for rank, br in bands.items():
+        for b in br.bands:
+            rows.append(
+                {
+                    "rank": rank,
+                    "bender": bender.get(rank, ""),
+                    "test": b.test,
+                    "metric": b.metric,
+                    "nominal": b.nominal,
+                    "min": b.min,
+                    "max": b.max,
+                    "driver": b.driver,
+                    "rho": b.rho,
+                }
+            )
+    return pd.DataFrame(
+        rows, columns=["rank", "bender", "test", "metric", "nominal", "min", "max", "driver", "rho"]
+    )
+
+
+def tuning_stage(
+    study,
+    tasks: list[Task],
+    tests,
+    requirements,
+    cache,
+    *,
+    backend: str,
+    jobs: int,
+    timings: dict,
+    warm=None,
+    tuned: dict | None = None,
+) -> tuple[list[Task], dict]:
+    """:func:`tune_tasks` as a pipeline stage: waits for the pre-started worker pool (``warm``,
+    a thread) so that the tuning uses it, records ``tuning_s`` in ``timings`` and merges the
+    records into ``tuned`` (when given)."""
+    t0 = time.perf_counter()
+    if warm is not None and study.tuning.auto:
+        warm.join()
+    tasks, recs = tune_tasks(study, tasks, tests, requirements, cache, backend=backend, jobs=jobs)
+    timings["tuning_s"] = timings.get("tuning_s", 0.0) + time.perf_counter() - t0
+    if tuned is not None:
+        tuned.update(recs)
+        return tasks, tuned
+    return tasks, recs
+
+
+def band_stage(
+    study,
+    sr,
+    confirmed,
+    tasks: list[Task],
+    results: dict,
+    tests,
+    requirements,
+    cache,
+    tuned: dict,
+    *,
+    backend: str,
+    jobs: int,
+    timings: dict,
+    out_dir,
+    known: dict | None = None,
+) -> tuple[pd.DataFrame, dict]:
+    """The bands of every confirmed design and the tuning and band columns of ``confirmed`` (tuning,
+    bands, robust verdicts); writes ``bands.csv``; keeps the bands and tuning records in
+    ``sr.extras`` for the report. ``known``: band records run early (:func:`band_simulations`).
+    Returns (confirmed, files written)."""
+    t0 = time.perf_counter()
+    bands = band_results(study, tasks, results, tests, cache, tuned, backend=backend, jobs=jobs, known=known)
+    timings["bands_s"] = time.perf_counter() - t0
+    confirmed = add_tuning_columns(confirmed, tuned)
+    confirmed = add_band_columns(confirmed, bands, requirements)
+    confirmed = robust_verdicts(confirmed, bands, requirements, study.unknowns.robust)
+    sr.extras["bands"] = bands
+    sr.extras["tuning"] = tuned
+    files = {}
+    if bands:
+        files["bands"] = Path(out_dir) / "bands.csv"
+        write_csv_atomic(files["bands"], bands_table(bands, confirmed))
+    return confirmed, files
