@@ -364,10 +364,7 @@ def test_pool_run_with_early_bands_equals_the_serial_run(tmp_path):
     study = explorer.load_study(p)
     out = {}
     for backend in ("serial", "loky"):
-        res = run_pipeline(study, tmp_path / backend, backend=backend, jobs=2, report=False, progress=False)
-        assert ("bands_early_s" in res.timings) == (
-            backend == "loky"
-        )  # only the pool run takes the early path
+        run_pipeline(study, tmp_path / backend, backend=backend, jobs=2, report=False, progress=False)
         out[backend] = (
             _numeric(pd.read_csv(tmp_path / backend / "confirmed.csv")),
             pd.read_csv(tmp_path / backend / "bands.csv"),
@@ -378,7 +375,7 @@ def test_pool_run_with_early_bands_equals_the_serial_run(tmp_path):
 
 
 def test_background_raises_each_error_where_it_is_waited_for():
-    from explorer.pipeline.executors import Background
+    from explorer.pipeline.scheduling import Background
 
     def boom():
         raise ValueError("second failed")

@@ -33,6 +33,9 @@ def add_arguments(r) -> None:
         "--backend dask starts a LocalCluster of --jobs workers",
     )
     r.add_argument("--no-confirm", action="store_true", help="sweep and rank only, no full-model runs")
+    r.add_argument(
+        "--quiet", action="store_true", help="no stage lines and no progress bars (the results still print)"
+    )
 
 
 def confirmed_what(sources) -> str:
@@ -54,6 +57,10 @@ def confirmed_what(sources) -> str:
     )
 
 
+def _announce(line: str) -> None:
+    print(line, flush=True)
+
+
 def run(args) -> int:
     study = load_study(args.study)
     if args.scheduler and args.backend not in (None, "dask"):
@@ -62,6 +69,8 @@ def run(args) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise StudyError(f"--jobs {args.jobs}: at least 1")
     out = Path(args.out) if args.out else Path("results") / study.name
+    # the first line at once, each stage's as it starts, flushed (also through a pipe)
+    print(f"study {study.name!r} ({study.source}), hash {study.content_hash()[:12]} -> {out}", flush=True)
     res = run_pipeline(
         study,
         out,
@@ -69,9 +78,10 @@ def run(args) -> int:
         jobs=args.jobs,
         scheduler=args.scheduler,
         confirm_top=0 if args.no_confirm else None,
+        progress=False if args.quiet else None,
+        announce=None if args.quiet else _announce,
     )
     s = res.study_result.summary()
-    print(f"study {study.name!r} ({study.source}), hash {study.content_hash()[:12]}")
     say(
         f"{s['points']} design points, {s['feasible']} feasible; violations: "
         + ", ".join(f"{k} {v}" for k, v in s["violations"].items())

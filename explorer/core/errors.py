@@ -14,7 +14,14 @@ __all__ = [
     "EXIT_NO_FEASIBLE_DESIGN",
     "EXIT_INTERRUPTED",
     "EXIT_YIELD_NOT_MET",
+    "NUMERICAL_FAILURES",
 ]
+
+#: the exceptions a model run may raise because of the numbers it was given: overflow and
+#: division by zero (ArithmeticError), and ValueError, which numpy's LinAlgError (a singular
+#: Newton matrix) derives from and which scipy's integrators raise for a non-finite state. A run
+#: that raises one of these is a failed result (its row says why); any other exception is a bug.
+NUMERICAL_FAILURES = (ArithmeticError, ValueError)
 
 # Exit statuses of the command line (documented in the README, "Exit statuses"); every command
 # returns one of these, never a bare number.

@@ -25,6 +25,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -32,20 +33,20 @@ from joblib import Parallel, delayed
 
 from explorer.analysis.control.bands import band_from_runs, sample_unknowns
 from explorer.analysis.control.tuning import GAINS, TuningSpec, step_tests, tune_system
-from explorer.core.io import write_csv_atomic, write_text_atomic
+from explorer.core.errors import NUMERICAL_FAILURES, ExplorerError
+from explorer.core.io import write_text_atomic
 from explorer.core.sources import source_hash
 from explorer.core.workers import loky_kwargs  # every loky pool: workers exit when the run dies
 from explorer.physics.transient import StepTest
 from explorer.physics.unknowns import apply_unknowns, nominal_values
-from explorer.pipeline.executors import band_one, stoppable_batches
+from explorer.pipeline.executors import band_one
+from explorer.pipeline.scheduling import stoppable_batches
 from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
 
 __all__ = [
     "tune_tasks",
     "band_results",
     "band_simulations",
-    "tuning_stage",
-    "band_stage",
     "add_tuning_columns",
     "add_band_columns",
     "robust_verdicts",
@@ -101,6 +102,18 @@ class TuningJob:
     kind = "tuning"
 
 
+class BandItem(NamedTuple):
+    """One band run to make or read: the design's rank, the sample point, the test's label, the
+    run's cache key, the design's system at the point's values of the unknowns, the test."""
+
+    rank: int
+    point: int
+    label: str
+    key: str
+    system: Any
+    test: Any
+
+
 @dataclass(frozen=True)
 class BandRun:
     """A band run: the test, marked so that its key differs from the confirmation's."""
@@ -137,7 +150,10 @@ def _tune_one(system, tests, requirements, spec) -> dict:
             "n_candidates": r.n_candidates,
             "n_simulations": r.n_simulations,
         }
-    except Exception as exc:  # a failed tuning is data: the design keeps the study's gains
+    except (ExplorerError, *NUMERICAL_FAILURES) as exc:
+        # a tuning this design's numbers defeat is data (the design keeps the study's gains, and the
+        # record is cached: the same inputs fail the same way); any other exception is a bug and
+        # propagates, never cached
         rec = {
             "success": False,
             "message": f"{type(exc).__name__}: {exc}",
@@ -229,7 +245,7 @@ def controller_kwargs(rec: dict) -> dict:
 
 def _band_plan(study, tasks: list[Task], tests, tuned: dict):
     """(labelled tests, per_rank {rank: {"system", "tasks"}}, plan {rank: (unknowns, sample)},
-    todo [(rank, point, label, key, system, test)]) of the bands of ``tasks``' designs."""
+    todo [:class:`BandItem`]) of the bands of ``tasks``' designs."""
     spec = study.unknowns
     labelled = bench_tests(tests)
     version = tuning_version()
@@ -252,7 +268,7 @@ def _band_plan(study, tasks: list[Task], tests, tuned: dict):
             vals = json.dumps({k: repr(float(v)) for k, v in sorted(values.items())}, separators=(",", ":"))
             for label, test in labelled:
                 key = hashlib.sha256(f"{base[label]}|{vals}".encode()).hexdigest()[:32]
-                todo.append((rank, i, label, key, sys_i, test))
+                todo.append(BandItem(rank, i, label, key, sys_i, test))
     return labelled, per_rank, plan, todo
 
 
@@ -284,21 +300,21 @@ def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None, sto
     recs: dict = {}
     missing = []
     for item in todo:
-        rec = (known or {}).get(item[3]) or _read(folder / f"{item[3]}.json")
+        rec = (known or {}).get(item.key) or _read(folder / f"{item.key}.json")
         if rec is None:
             missing.append(item)
         else:
-            recs[item[3]] = rec
+            recs[item.key] = rec
 
     def store(it, rec):
         folder.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(folder / f"{it[3]}.json", json.dumps(rec, allow_nan=True))
-        recs[it[3]] = rec
+        write_text_atomic(folder / f"{it.key}.json", json.dumps(rec, allow_nan=True))
+        recs[it.key] = rec
 
     if _parallel(backend, jobs, len(missing)):
         for part in stoppable_batches(missing, stop):
             outs = Parallel(n_jobs=jobs, backend="loky", batch_size=4, **loky_kwargs())(
-                delayed(band_one)(it[4], it[5]) for it in part
+                delayed(band_one)(it.system, it.test) for it in part
             )
             for it, rec in zip(part, outs):
                 store(it, rec)
@@ -306,7 +322,7 @@ def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None, sto
         for it in missing:
             if stop is not None and stop.is_set():
                 break
-            store(it, band_one(it[4], it[5]))
+            store(it, band_one(it.system, it.test))
     return recs
 
 
@@ -338,11 +354,11 @@ def band_results(
             t = d["tasks"].get(label)
             nom = results.get(t.key) if t is not None else None
             records[(-1, label)] = _nominal_record(nom, cache, label, labelled)
-        for r, i, label, key, _s, _t in todo:
-            if r == rank:
-                rec = recs[key]
+        for item in todo:
+            if item.rank == rank:
+                rec = recs[item.key]
                 env = rec.get("envelope")
-                records[(i, label)] = {
+                records[(item.point, item.label)] = {
                     "success": rec.get("success"),
                     "metrics": rec.get("metrics", {}),
                     "X_envelope": None if env is None else (np.array(env[0]), np.array(env[1])),
@@ -522,66 +538,3 @@ def bands_table(bands: dict, confirmed: pd.DataFrame | None = None) -> pd.DataFr
     return pd.DataFrame(
         rows, columns=["rank", "bender", "test", "metric", "nominal", "min", "max", "driver", "rho"]
     )
-
-
-def tuning_stage(
-    study,
-    tasks: list[Task],
-    tests,
-    requirements,
-    cache,
-    *,
-    backend: str,
-    jobs: int,
-    timings: dict,
-    warm=None,
-    tuned: dict | None = None,
-) -> tuple[list[Task], dict]:
-    """:func:`tune_tasks` as a pipeline stage: waits for the pre-started worker pool (``warm``,
-    a thread) so that the tuning uses it, records ``tuning_s`` in ``timings`` and merges the
-    records into ``tuned`` (when given)."""
-    t0 = time.perf_counter()
-    if warm is not None and study.tuning.auto:
-        warm.join()
-    tasks, recs = tune_tasks(study, tasks, tests, requirements, cache, backend=backend, jobs=jobs)
-    timings["tuning_s"] = timings.get("tuning_s", 0.0) + time.perf_counter() - t0
-    if tuned is not None:
-        tuned.update(recs)
-        return tasks, tuned
-    return tasks, recs
-
-
-def band_stage(
-    study,
-    sr,
-    confirmed,
-    tasks: list[Task],
-    results: dict,
-    tests,
-    requirements,
-    cache,
-    tuned: dict,
-    *,
-    backend: str,
-    jobs: int,
-    timings: dict,
-    out_dir,
-    known: dict | None = None,
-) -> tuple[pd.DataFrame, dict]:
-    """The bands of every confirmed design and the tuning and band columns of ``confirmed`` (tuning,
-    bands, robust verdicts); writes ``bands.csv``; keeps the bands and tuning records in
-    ``sr.extras`` for the report. ``known``: band records run early (:func:`band_simulations`).
-    Returns (confirmed, files written)."""
-    t0 = time.perf_counter()
-    bands = band_results(study, tasks, results, tests, cache, tuned, backend=backend, jobs=jobs, known=known)
-    timings["bands_s"] = time.perf_counter() - t0
-    confirmed = add_tuning_columns(confirmed, tuned)
-    confirmed = add_band_columns(confirmed, bands, requirements)
-    confirmed = robust_verdicts(confirmed, bands, requirements, study.unknowns.robust)
-    sr.extras["bands"] = bands
-    sr.extras["tuning"] = tuned
-    files = {}
-    if bands:
-        files["bands"] = Path(out_dir) / "bands.csv"
-        write_csv_atomic(files["bands"], bands_table(bands, confirmed))
-    return confirmed, files

@@ -23,18 +23,10 @@ from explorer.core.workers import loky_kwargs  # every loky pool: workers exit w
 from explorer.physics.transient import StepTest, simulate
 from explorer.physics.transient.paper import paper_system
 from explorer.pipeline.cache import Cache
+from explorer.pipeline.scheduling import Background, stoppable_batches
 from explorer.pipeline.tasks import Task, simulate_task
 
-__all__ = [
-    "run_tasks",
-    "runs_in_process",
-    "Progress",
-    "prewarm",
-    "band_one",
-    "Background",
-    "STOP_CHUNK",
-    "stoppable_batches",
-]
+__all__ = ["run_tasks", "runs_in_process", "Progress", "band_one", "warm_worker", "prewarm"]
 
 
 def _run_one(task: Task, hist_dir: Path | None = None):
@@ -187,7 +179,7 @@ def _run_dask(todo, store, jobs, scheduler, hist_dir):
             cluster.close()
 
 
-def _warm_worker() -> int:
+def warm_worker() -> int:
     """Import the full model and load its compiled code (numba's cache) in a worker.
 
     One worker at a time (a file lock beside numba's cache): on an empty cache the first one
@@ -209,99 +201,17 @@ def _warm_worker() -> int:
     return os.getpid()
 
 
-def prewarm(backend: str, jobs: int):
-    """Start joblib's loky workers in a thread while the sweep runs here: the pool outlives the
-    call and the simulations reuse it, so spawning and imports overlap the sweep."""
+def prewarm(backend: str, jobs: int) -> Background | None:
+    """Start joblib's loky workers (:func:`warm_worker` in each) in a thread while the sweep runs
+    here: the pool outlives the call and the simulations reuse it, so spawning and imports
+    overlap the sweep. Wait for it with ``.first()`` (an Event, never ``Thread.join``); an
+    error in a worker is raised there (the same simulation would fail the run's own work)."""
     if backend != "loky" or jobs < 2:
         return None
 
-    def target():
-        try:
-            Parallel(n_jobs=jobs, backend="loky", batch_size=1, **loky_kwargs())(
-                delayed(_warm_worker)() for _ in range(jobs)
-            )
-        except Exception:  # warming is an optimisation only; the real run reports real errors
-            pass
+    def warm():
+        return Parallel(n_jobs=jobs, backend="loky", batch_size=1, **loky_kwargs())(
+            delayed(warm_worker)() for _ in range(jobs)
+        )
 
-    thread = threading.Thread(target=target, name="explorer-prewarm", daemon=True)
-    thread.start()
-    return thread
-
-
-#: simulations per joblib batch of work that a stop event can end (Ctrl-C): the batch in flight
-#: ends normally (a second or two of the pool's time), the next one is not started; aborting
-#: a joblib batch from another thread races its own callbacks, which print tracebacks
-STOP_CHUNK = 128
-
-
-def stoppable_batches(items: list, stop: threading.Event | None):
-    """``items`` in batches of :data:`STOP_CHUNK` while ``stop`` is not set (all at once without
-    a stop event): one joblib call per batch, so that a stop ends the work between two calls."""
-    step = STOP_CHUNK if stop is not None else max(1, len(items))
-    for i in range(0, len(items), step):
-        if stop is not None and stop.is_set():
-            return
-        yield items[i : i + step]
-
-
-class Background:
-    """Two calls run one after the other in a thread (the second by default returns ``{}``):
-    ``first()`` waits for the first one's value (the second one may still be running),
-    ``second()`` for the second one's. An
-    exception in either is raised by the call that waits for it (one in the first skips the
-    second). :meth:`cancel` sets :attr:`stop`, which the calls may be given to stop early;
-    once it is set the second call does not start.
-
-    Every wait is on an Event, never ``Thread.join()``: a join that Ctrl-C interrupts in
-    Python 3.11 leaves the thread marked as stopped while it still runs (CPython gh-90882), and
-    the cancel that follows would then not wait for it."""
-
-    def __init__(self, first, second=dict, stop: threading.Event | None = None):
-        self._calls = (first, second)
-        self.stop = stop if stop is not None else threading.Event()
-        self._box: dict = {}
-        self._first_done = threading.Event()
-        self._done = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="explorer-background", daemon=True)
-
-    def _run(self):
-        try:
-            for i, call in enumerate(self._calls):
-                if i == 1 and self.stop.is_set():  # cancelled after the first call
-                    self._box[1] = {}
-                    return
-                try:
-                    self._box[i] = call()
-                except BaseException as exc:  # re-raised in the waiting thread
-                    self._box[f"error{i}"] = exc
-                    return
-                finally:
-                    if i == 0:
-                        self._first_done.set()
-        finally:
-            self._first_done.set()
-            self._done.set()
-
-    def start(self) -> Background:
-        self._thread.start()
-        return self
-
-    def first(self):
-        self._first_done.wait()
-        if "error0" in self._box:
-            self._done.wait()
-            raise self._box["error0"]
-        return self._box[0]
-
-    def cancel(self, timeout: float | None = 30.0) -> None:
-        """Set :attr:`stop` (the calls given it start nothing more) and wait up to ``timeout`` s
-        (None: until they end)."""
-        self.stop.set()
-        self._done.wait(timeout)
-
-    def second(self):
-        self._done.wait()
-        for key in ("error0", "error1"):
-            if key in self._box:
-                raise self._box[key]
-        return self._box[1]
+    return Background(warm).start()

@@ -70,7 +70,6 @@ class RobustStage:
     references: Any  # reference rows (design table + yields), or None
     timings: dict = field(default_factory=dict)
     recommendation: dict | None = None
-    study_result: Any = None  # its extras get "recommended" and "references" (the maps draw them)
 
     @property
     def task_rows(self):
@@ -123,8 +122,6 @@ class RobustStage:
             summary=rr.summary(),
         )
         self.recommendation["yield_required"] = self.study.ranking.min_yield is not None
-        if self.study_result is not None:
-            self.study_result.extras["recommended"] = self.recommendation["design"]
         return self.recommendation
 
     def write(self, out_dir, confirmed, requirements) -> dict:
@@ -222,9 +219,7 @@ def robust_stage(study, study_result, requirements=None, k: int | None = None) -
     if k <= 0:
         res.candidates = res.candidates.iloc[:1]
     study_result.ranked = _with_yields(ranked, res)
-    study_result.extras["robust"] = res
-    study_result.extras["references"] = res.references
-    return RobustStage(study, res, res.references, {"robust_s": time.perf_counter() - t0}, None, study_result)
+    return RobustStage(study, res, res.references, {"robust_s": time.perf_counter() - t0})
 
 
 def _design_spans(study):

@@ -140,30 +140,23 @@ OPTIMUM_RANK = 0
 
 
 def simulate_task(system, test) -> dict:
-    """Run one simulation; never raises (a failure is a record with success False)."""
+    """Run one simulation: a run the solver cannot finish is a record with success False."""
     t0 = time.perf_counter()
-    try:
-        res = simulate(system, test)
-        rec = {
-            "success": bool(res.success),
-            "message": str(res.message),
-            "metrics": {
-                k: (float(v) if isinstance(v, (int, float, np.floating, np.integer)) else v)
-                for k, v in res.metrics.items()
-            },
-            "stats": {
-                k: (float(v) if isinstance(v, (np.floating, np.integer)) else v) for k, v in res.stats.items()
-            },
-            "history": _history_bytes(res) if res.success else None,
-        }
-    except Exception as exc:  # a failed simulation is data
-        rec = {
-            "success": False,
-            "message": f"{type(exc).__name__}: {exc}",
-            "metrics": {},
-            "stats": {},
-            "history": None,
-        }
+    # a run the solver cannot finish comes back as a failed result (simulate marks it); any
+    # exception here is a bug, reported and never cached as a result
+    res = simulate(system, test)
+    rec = {
+        "success": bool(res.success),
+        "message": str(res.message),
+        "metrics": {
+            k: (float(v) if isinstance(v, (int, float, np.floating, np.integer)) else v)
+            for k, v in res.metrics.items()
+        },
+        "stats": {
+            k: (float(v) if isinstance(v, (np.floating, np.integer)) else v) for k, v in res.stats.items()
+        },
+        "history": _history_bytes(res) if res.success else None,
+    }
     rec["wall_s"] = time.perf_counter() - t0
     return rec
 

@@ -531,6 +531,7 @@ def feasibility_map(
     result=None,
     *,
     chosen=None,
+    references=None,
     x0_rules=X0_RULES,
     color: str = "stroke_margin",
     max_A_r0: int = 61,
@@ -547,7 +548,10 @@ def feasibility_map(
         Its top-k designs are marked (in the views of the study's own x0 rule), and its best
         design is the default ``chosen``.
     chosen : explorer.api.Design, or a row / mapping with ``A_r0_mm2, d_mm, bender``, optional
-        Highlighted (a star) in its bender's views. ``False`` for none.
+        Highlighted (a star) in its bender's views. ``False`` for none; by default the run's
+        recommendation when the caller passes it, else the best ranked design.
+    references : pandas DataFrame, optional
+        The study's reference designs (design-table rows with ``name``), marked in their bender's views.
     x0_rules : the x0 rules offered in the dropdown ("fail-safe", eq (34); "minimum", eq (32))
     color : "stroke_margin" or "qvr_max": the initial colouring of the feasible region (buttons
         switch between the two)
@@ -571,10 +575,8 @@ def feasibility_map(
     benders = list(study.benders)
 
     if chosen is None and result is not None and len(result.ranked):
-        # the run's recommendation when there is one, else the best ranked design
-        chosen = getattr(result, "extras", {}).get("recommended")
-        chosen = result.ranked.iloc[0] if chosen is None else chosen
-    refs = getattr(result, "extras", {}).get("references") if result is not None else None
+        chosen = result.ranked.iloc[0]
+    refs = references
     point = _design_point(chosen) if chosen is not False else None
     top = result.top if result is not None else None
     study_rule = ds.x0_rule

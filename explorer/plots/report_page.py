@@ -193,6 +193,8 @@ def write_report(
     extra_tables=None,
     extra_blocks=(),
     first_blocks=(),
+    recommended=None,
+    references=None,
 ) -> Path:
     """Write ``out_dir/report.html``: summary, ranked and confirmed tables, maps, transients.
 
@@ -210,6 +212,9 @@ def write_report(
         further sections, after the transients (a feature's own section of the report)
     first_blocks : sequence of ``(heading, html text or plotly Figure)``, optional
         sections before the summary (the recommendation)
+    recommended, references : optional
+        the run's recommended design (a mapping with ``A_r0_mm2, d_mm, bender``) and its reference
+        designs (rows with ``name``): the feasibility map marks them
 
     Returns
     -------
@@ -234,7 +239,9 @@ def write_report(
     for title, table in (extra_tables or {}).items():
         blocks.append((str(title), _table_html(table)))
     blocks += [(f"Map: {_MAP_TITLES.get(k, k)}", f) for k, f in paper_maps(study).items()]
-    blocks.append(("Feasibility map", feasibility_map(study, result)))
+    blocks.append(
+        ("Feasibility map", feasibility_map(study, result, chosen=recommended, references=references))
+    )
     blocks.append(("Pareto plot", pareto_figure(result, pareto=pareto)))
     for title, fig in _figure_items(transient_figures):
         blocks.append((f"Transient: {title}", fig))

@@ -4,7 +4,7 @@ its :class:`StudyResult` (the ranked feasible designs, best first, display units
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -24,7 +24,6 @@ class StudyResult:
     study: Study
     ranked: object  # pandas DataFrame, best first, display units
     sweep: SweepResult
-    extras: dict = field(default_factory=dict)
 
     @property
     def top(self):

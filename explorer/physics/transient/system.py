@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numba import njit
 
+from explorer.core.errors import NUMERICAL_FAILURES
 from explorer.core.interrupt import check as check_interrupt
 from explorer.core.units import DISPLAY_FACTOR, parse_quantity
 from explorer.physics.params import Bender, MainStage, Oil, OperatingPoint
@@ -542,7 +543,9 @@ def simulate(system: TransientSystem, test, *, solver: Solver | None = None) -> 
                 s.method, y0, 0.0, test.duration, breaks, t_out, prm, dem, s.rtol, s.atol * scales, s.max_step
             )
             status = int(st[0])
-    except Exception as exc:  # a failed run is data: the batch marks its row and goes on
+    except NUMERICAL_FAILURES as exc:
+        # a run these numbers defeat (overflow, a singular Newton matrix, a non-finite step) is
+        # data: the batch marks its row and goes on; any other exception is a bug and propagates
         Y = np.full((t_out.size, M.NY), np.nan)
         st = np.array([1, 0, 0, 0, 0, 0.0])
         status = 1

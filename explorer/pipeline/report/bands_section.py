@@ -40,7 +40,7 @@ def band_report_sections(res) -> tuple[dict, list]:
     ]
     if "tuning" in confirmed:
         tables["Controller of each confirmed design ([tuning])"] = confirmed[cols]
-    bands = res.study_result.extras.get("bands") or {}
+    bands = res.bands or {}
     if not bands:
         return tables, blocks
     tables["Metric bands over the unknown parameters: nominal [min, max] ([unknowns])"] = band_summary_table(

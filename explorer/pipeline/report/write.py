@@ -90,10 +90,12 @@ def write_run_report(res) -> dict:
         res.study_result,
         confirmed=res.confirmed,
         transient_figures=figures,
-        pareto=res.study_result.extras.get("pareto"),
+        pareto=res.optimum.pareto if res.optimum is not None else None,
         extra_tables=extra,
         extra_blocks=([confirmation_block(res, res.requirements)] if res.confirmed is not None else [])
         + band_blocks,
         first_blocks=[recommendation_block(res.recommendation)] if res.recommendation else (),
+        recommended=(res.recommendation or {}).get("design"),
+        references=res.robust.references if res.robust is not None else None,
     )
     return {"report": path}

@@ -1,0 +1,290 @@
+"""The stages of a run, in the order :func:`explorer.pipeline.run.run_pipeline` calls them.
+
+Each stage is a function of the :class:`~explorer.pipeline.context.RunContext` and of the typed
+results of the stages before it, and returns its own. Where the simulations run is decided in one
+place (:func:`pool_stage`, after :mod:`explorer.pipeline.scheduling`): the confirmation and the
+bands of its designs go to the pool, in the background, when the run has one; everything else
+runs here, serially while the background holds the pool.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from explorer.analysis.optimise import optimise
+from explorer.analysis.survey.study_survey import run_study
+from explorer.core.io import dumps, write_csv_atomic, write_text_atomic
+from explorer.inputs.study import resolved_study_json
+from explorer.pipeline.confirmation import confirm, confirm_verdicts, final_ranking
+from explorer.pipeline.context import Bands, Confirmation, Optimum, Plan, RunContext, Survey
+from explorer.pipeline.controllers import (
+    add_band_columns,
+    add_tuning_columns,
+    band_results,
+    band_simulations,
+    bands_table,
+    robust_verdicts,
+    tune_tasks,
+)
+from explorer.pipeline.datasheets import run_datasheets
+from explorer.pipeline.executors import prewarm, run_tasks
+from explorer.pipeline.memo import cached_optimise
+from explorer.pipeline.robust_stage import robust_stage
+from explorer.pipeline.scheduling import Background
+from explorer.pipeline.tasks import OPTIMUM_RANK, build_tasks, code_version, design_tasks
+from explorer.pipeline.thresholds import design_thresholds
+
+__all__ = [
+    "PoolWork",
+    "start_pool",
+    "survey_stage",
+    "plan_stage",
+    "pool_stage",
+    "optimum_stage",
+    "confirmation_stage",
+    "datasheet_stage",
+    "bands_stage",
+    "write_stage",
+]
+
+
+@dataclass
+class PoolWork:
+    """The confirmation's simulations, then the bands of its designs (:func:`pool_stage`)."""
+
+    work: Background
+    in_pool: bool  # run in the background on the pool (else already run here)
+
+    @property
+    def holds_pool(self) -> bool:
+        """The background may still be using the pool (this process then works serially)."""
+        return self.in_pool and not self.work.done
+
+
+def start_pool(ctx: RunContext) -> None:
+    """Start the pool's workers while the sweep runs, when a fresh run's simulations call for it:
+    the confirmation's and, with ``[unknowns]``, each design's band (samples x tests more)."""
+    expected = ctx.top_k * len(ctx.tests.labels)
+    if ctx.study.unknowns.enabled:
+        expected *= 1 + ctx.study.unknowns.samples
+    fresh = not any((ctx.out / "cache").glob("*.json"))
+    if fresh and expected > 0 and expected >= ctx.min_parallel:
+        ctx.warm = prewarm(ctx.backend, ctx.jobs)
+        if ctx.warm is not None:
+            ctx.background.append(ctx.warm)
+            ctx.min_parallel = 0  # the pool is there: even a few simulations go to it
+
+
+def survey_stage(ctx: RunContext) -> Survey:
+    """Sweep and rank the design space; the yields, the distinct candidates and the references."""
+    ds = ctx.study.design_space
+    n = len(ds.A_r0.values()) * len(ds.d.values()) * len(ctx.study.benders)
+    ctx.say(f"sweep {_count(n)} designs (A_r0 x d x bender) through the simplified model ...")
+    with ctx.timed("sweep_rank_s"):
+        sr = run_study(ctx.study)
+        robust = robust_stage(ctx.study, sr, ctx.requirements, ctx.top_k)
+    if robust is not None:
+        ctx.timings.update(robust.timings)
+    return Survey(sr, robust)
+
+
+def plan_stage(ctx: RunContext, survey: Survey) -> Plan:
+    """The confirmation's tasks (the candidates and the reference designs), each design with its
+    own controller when the study tunes (``[tuning] mode = "auto"``)."""
+    ranked, robust, k = survey.result.ranked, survey.robust, ctx.top_k
+    tasks = []
+    if k > 0 and len(ranked):
+        tasks = build_tasks(ctx.study, robust.task_rows if robust is not None else ranked, ctx.tests, k)
+    if robust is not None and k > 0:
+        tasks += robust.reference_tasks(ctx.study, ctx.tests)
+    if ctx.study.tuning.auto and tasks:
+        n = len({t.rank for t in tasks})
+        ctx.say(f"tuning {n} design{'s' if n != 1 else ''} on the full model ...")
+        ctx.wait_for_pool()  # the tuning's jobs use the pool started for the run
+    with ctx.timed("tuning_s"):
+        tasks, tuned = tune_tasks(
+            ctx.study, tasks, ctx.tests, ctx.requirements, ctx.cache, backend=ctx.backend, jobs=ctx.jobs
+        )
+    return Plan(tasks, tuned)
+
+
+def pool_stage(ctx: RunContext, plan: Plan) -> PoolWork:
+    """The confirmation's simulations and then the bands of the same designs: in the background on
+    the pool when the run has one (loky or dask, more than one job), else here and now."""
+
+    def confirmation():
+        ctx.wait_for_pool()
+        with ctx.timed("simulations_s"):
+            return run_tasks(
+                plan.tasks,
+                ctx.cache,
+                backend=ctx.backend,
+                jobs=ctx.jobs,
+                scheduler=ctx.scheduler,
+                progress=ctx.progress,
+                min_parallel=ctx.min_parallel,
+                stop=ctx.stop,
+            )
+
+    def bands():
+        with ctx.timed("bands_pool_s"):
+            return band_simulations(
+                ctx.study,
+                plan.tasks,
+                ctx.tests,
+                ctx.cache,
+                plan.tuned,
+                backend=ctx.backend,
+                jobs=ctx.jobs,
+                stop=ctx.stop,
+            )
+
+    if plan.tasks:
+        n, m = len({t.key for t in plan.tasks}), len({t.rank for t in plan.tasks})
+        where = f"{ctx.backend}, {ctx.jobs} jobs" if ctx.backend != "serial" else "serial"
+        line = f"confirmation: {n} simulations of {m} designs ({where})"
+        if ctx.study.unknowns.enabled:
+            line += f", then their bands over the unknowns ({ctx.study.unknowns.samples} samples each)"
+        ctx.say(line + " ...")
+    work = Background(confirmation, bands, stop=ctx.stop)
+    in_pool = ctx.backend != "serial" and ctx.jobs > 1 and bool(plan.tasks)
+    if in_pool:
+        ctx.background.append(work.start())
+    else:
+        work.run_here()
+    return PoolWork(work, in_pool)
+
+
+def optimum_stage(ctx: RunContext) -> Optimum:
+    """With ``[optimise]``: the exact optimum (cvxpy; cached by content hash) and, when it is
+    feasible, its own tuned runs, here (a handful, serial: the pool may be the background's)."""
+    study = ctx.study
+    if study.optimise is None:
+        return Optimum(None, [], {}, {})
+    ctx.say("optimiser (cvxpy): the exact optimum and its Pareto front ...")
+    with ctx.timed("optimise_s"):
+        opt = cached_optimise(study, ctx.out / "cache", optimise)
+    if not (opt.feasible and ctx.top_k > 0):
+        return Optimum(opt, [], {}, {})
+    tasks = design_tasks(study, OPTIMUM_RANK, opt.optimum, ctx.tests, code_version())
+    with ctx.timed("tuning_s"):
+        tasks, tuned = tune_tasks(
+            study, tasks, ctx.tests, ctx.requirements, ctx.cache, backend="serial", jobs=1
+        )
+    records = run_tasks(tasks, ctx.cache, backend="serial", progress=ctx.progress)
+    return Optimum(opt, tasks, records, tuned)
+
+
+def confirmation_stage(
+    ctx: RunContext, survey: Survey, plan: Plan, optimum: Optimum, pool: PoolWork
+) -> Confirmation:
+    """The confirmation table (``confirmed.csv``: the simplified model's columns beside the full
+    model's metrics and verdicts, the recommended design first) and ``requirements.csv``."""
+    results = dict(pool.work.first())
+    results.update(optimum.records)
+    tasks = plan.tasks + optimum.tasks
+    if not tasks:
+        return Confirmation(tasks, results, None, None)
+    with ctx.timed("threshold_s"):
+        thresholds = design_thresholds(tasks, ctx.cache, code_version(), ctx.tests.step_hold)
+    robust = survey.robust
+    ranked = survey.result.ranked
+    lookup = robust.lookup(ranked) if robust is not None else ranked  # references: negative ranks
+    best = optimum.result.optimum if optimum.result is not None else None
+    confirmed = confirm(lookup, results, tasks, ctx.requirements, optimum=best, thresholds=thresholds)
+    verdicts = confirm_verdicts(lookup, results, tasks, ctx.requirements, optimum=best)
+    if robust is not None:
+        confirmed = robust.label(confirmed)  # the recommendation, its row first
+    return Confirmation(tasks, results, confirmed, verdicts)
+
+
+def datasheet_stage(ctx: RunContext, confirmation: Confirmation, pool: PoolWork) -> dict:
+    """With ``[datasheet]``: the recommended (or every confirmed) design's datasheet; serially
+    here while the background holds the pool for the bands, else on the run's backend."""
+    if ctx.study.datasheet is None:
+        return {}
+    if ctx.study.unknowns.enabled:
+        here = pool.holds_pool
+    else:
+        pool.work.second()  # no bands: the background ends with the confirmation
+        here = False
+    ctx.say(
+        "datasheet of the recommended design ..."
+        if ctx.study.datasheet.designs == "recommended"
+        else "datasheets ..."
+    )
+    with ctx.timed("datasheet_s"):
+        return run_datasheets(
+            ctx.study,
+            None,
+            confirmation.confirmed,
+            ctx.out,
+            backend="serial" if here else ctx.backend,
+            jobs=1 if here else ctx.jobs,
+            scheduler=ctx.scheduler,
+            progress=ctx.progress,
+            tasks=confirmation.tasks,
+        )
+
+
+def bands_stage(
+    ctx: RunContext, plan: Plan, optimum: Optimum, confirmation: Confirmation, pool: PoolWork
+) -> Bands:
+    """The bands of every confirmed design over the unknowns (the optimum's runs here, the rest from
+    the background), the tuning, band and robust-verdict columns of ``confirmed``, ``bands.csv``."""
+    if confirmation.confirmed is None:
+        pool.work.second()
+        return Bands(None, {}, {})
+    tuned = {**plan.tuned, **optimum.tuned}
+    with ctx.timed("bands_here_s"):
+        known = band_simulations(ctx.study, optimum.tasks, ctx.tests, ctx.cache, tuned)
+        known.update(pool.work.second())
+        bands = band_results(
+            ctx.study,
+            confirmation.tasks,
+            confirmation.results,
+            ctx.tests,
+            ctx.cache,
+            tuned,
+            backend=ctx.backend,
+            jobs=ctx.jobs,
+            known=known,
+        )
+    confirmed = add_tuning_columns(confirmation.confirmed, tuned)
+    confirmed = add_band_columns(confirmed, bands, ctx.requirements)
+    confirmed = robust_verdicts(confirmed, bands, ctx.requirements, ctx.study.unknowns.robust)
+    files = {}
+    if bands:
+        files["bands"] = ctx.out / "bands.csv"
+        write_csv_atomic(files["bands"], bands_table(bands, confirmed))
+    return Bands(confirmed, bands, files)
+
+
+def _count(n: int) -> str:
+    """A count with a space between thousands: 102 366."""
+    return f"{n:,}".replace(",", " ")
+
+
+def write_stage(
+    ctx: RunContext, survey: Survey, optimum: Optimum, confirmation: Confirmation, bands: Bands, sheets: dict
+):
+    """Write the run's tables and records; (the final ranking, the files written)."""
+    out, confirmed = ctx.out, bands.confirmed
+    final = final_ranking(survey.result.ranked, confirmed)
+    files = {"ranked": out / "ranked.csv", "study": out / "study.json", **bands.files}
+    write_csv_atomic(files["ranked"], final)
+    if confirmed is not None:
+        files["confirmed"] = out / "confirmed.csv"
+        write_csv_atomic(files["confirmed"], confirmed)
+        files["requirements"] = out / "requirements.csv"
+        write_csv_atomic(files["requirements"], confirmation.verdicts)
+    write_text_atomic(files["study"], resolved_study_json(ctx.study, ctx.requirements))
+    if optimum.result is not None:
+        files["pareto"] = out / "pareto.csv"
+        files["optimum"] = out / "optimum.json"
+        write_csv_atomic(files["pareto"], optimum.result.pareto)
+        write_text_atomic(files["optimum"], dumps(optimum.result.to_json_dict()["optimum"]) + "\n")
+    files.update(sheets)
+    if survey.robust is not None:  # one design to build, and why (recommendation.json)
+        files.update(survey.robust.write(out, confirmed, ctx.requirements))
+    return final, files
