@@ -14,6 +14,7 @@ __all__ = [
     "EXIT_NO_FEASIBLE_DESIGN",
     "EXIT_INTERRUPTED",
     "EXIT_YIELD_NOT_MET",
+    "EXIT_NO_DESIGN_MEETS",
 ]
 
 # Exit statuses of the command line (documented in the README, "Exit statuses"); every command
@@ -31,6 +32,11 @@ EXIT_NO_FEASIBLE_DESIGN = 4
 #: [tolerances]: the highest-yield design is recommended with a warning naming the tolerance and
 #: the constraint that prevent it (recommendation.json, the report's first section)
 EXIT_YIELD_NOT_MET = 5
+#: the run completed (no simulation failed), but no design meets the requirements: none passes
+#: every requirement on every repeat, at nominal and across the [unknowns] band, with a yield of
+#: at least [ranking] min_yield. recommendation.json has status "no design meets", the nearest
+#: miss and the computed trade-offs (explorer.analysis.search.answer); the last line says so
+EXIT_NO_DESIGN_MEETS = 6
 #: stopped by Ctrl-C (128 + SIGINT, the shell's convention)
 EXIT_INTERRUPTED = 130
 

@@ -17,6 +17,7 @@ This package is the only place that reads study tables. One module per section (
     [requirements]     requirements.py  bounds on those metrics
     [execution]        execution.py     backend, jobs, scheduler, min_parallel
     [optimise]         optimise.py      objective, points, solver, requirements
+    [search]           search.py        the closed-loop search: budget, round size, surrogate
 
 To add a section: a module here with its frozen dataclass and a :class:`Section`
 (parse/default/dump/schema/check), then one field on :class:`Study` declared with
@@ -65,6 +66,8 @@ from explorer.inputs.study.reference_designs import SECTION as REFERENCE_DESIGNS
 from explorer.inputs.study.reference_designs import ReferenceDesign
 from explorer.inputs.study.requirements import SECTION as REQUIREMENTS
 from explorer.inputs.study.requirements import Requirement, Requirements, parse_requirements
+from explorer.inputs.study.search import SECTION as SEARCH
+from explorer.inputs.study.search import Search
 from explorer.inputs.study.tests import SECTION as TESTS
 from explorer.inputs.study.tests import SINE_METRICS, STEP_METRICS, TestsSpec, parse_tests
 from explorer.inputs.study.tolerances import SECTION as TOLERANCES
@@ -88,6 +91,7 @@ __all__ = [
     "Requirements",
     "Execution",
     "OptimiseSpec",
+    "Search",
     "Section",
     "ParseContext",
     "load_study",
@@ -138,6 +142,7 @@ class Study:
     reference_designs: tuple[ReferenceDesign, ...] = section(REFERENCE_DESIGNS)
     tuning: Tuning = section(TUNING)
     unknowns: UnknownsSpec = section(UNKNOWNS)
+    search: Search = section(SEARCH)
     catalog: Catalog = field(default_factory=load_catalog)
     source: str = "<defaults>"
 
