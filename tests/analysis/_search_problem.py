@@ -76,3 +76,6 @@ def passes(row, requirements=REQUIREMENTS) -> bool:
     """Independent check of the synthetic truth against (possibly relaxed) requirements."""
     v = values(row)
     return all(r.check(v[r.name]) for r in requirements)
+
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
