@@ -7,6 +7,7 @@ from pathlib import Path
 from explorer.analysis.survey.diagnosis import no_feasible_diagnosis
 from explorer.cli.common import CONFIRMED_COLUMNS, SUMMARY_COLUMNS, print_table, say
 from explorer.core.errors import (
+    EXIT_NO_DESIGN_MEETS,
     EXIT_NO_FEASIBLE_DESIGN,
     EXIT_OK,
     EXIT_SIMULATIONS_FAILED,
@@ -15,7 +16,6 @@ from explorer.core.errors import (
 )
 from explorer.inputs.study import load_study
 from explorer.inputs.study.requirements import requirements_lines
-from explorer.pipeline import run_pipeline
 
 
 def add_arguments(r) -> None:
@@ -71,6 +71,10 @@ def run(args) -> int:
     out = Path(args.out) if args.out else Path("results") / study.name
     # the first line at once, each stage's as it starts, flushed (also through a pipe)
     print(f"study {study.name!r} ({study.source}), hash {study.content_hash()[:12]} -> {out}", flush=True)
+    # deferred: the first line before the full model's, the optimiser's and the report's imports
+    from explorer.analysis.search import exit_status
+    from explorer.pipeline import run_pipeline
+
     res = run_pipeline(
         study,
         out,
@@ -103,6 +107,8 @@ def run(args) -> int:
         )
         say("\n".join(requirements_lines(res.requirements)))
         print_table(res.confirmed, CONFIRMED_COLUMNS)
+        if res.answer is not None:  # the answer in one sentence, first after the tables
+            say(res.answer["sentence"])
     if res.optimum is not None:
         o = res.optimum
         say(
@@ -123,6 +129,17 @@ def run(args) -> int:
     if res.n_failures:
         print(f"completed with {res.n_failures} failures (see the 'failures' column of confirmed.csv)")
         return EXIT_SIMULATIONS_FAILED
+    if res.answer is not None and exit_status(res.answer) != EXIT_OK:
+        status = exit_status(res.answer)
+        what = (
+            "no design meets the requirements"
+            if status == EXIT_NO_DESIGN_MEETS
+            else "no design meets min_yield"
+        )
+        print(
+            f"completed: {what} (exit status {status}; the nearest miss and the trade-offs: recommendation.json)"
+        )
+        return status
     print("completed with 0 failures")
     if rec and rec.get("design") and rec.get("yield_required") and not rec.get("meets_min_yield"):
         return EXIT_YIELD_NOT_MET

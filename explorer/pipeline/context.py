@@ -27,6 +27,7 @@ __all__ = [
     "Optimum",
     "Confirmation",
     "Bands",
+    "Answer",
 ]
 
 
@@ -139,6 +140,17 @@ class Confirmation:
     results: dict[str, dict]  # task key -> simulation record
     confirmed: Any  # pandas DataFrame (confirmed.csv), or None when nothing was confirmed
     verdicts: Any  # pandas DataFrame (requirements.csv), or None
+
+
+@dataclass
+class Answer:
+    """The search's answer (``record``: status, nearest miss, trade-offs, sentence) and what it
+    was computed from, to name the run's recommended design in it."""
+
+    search: Any  # explorer.analysis.search.SearchResult
+    yield_model: Any  # explorer.analysis.search.YieldModel, or None without tolerances
+    min_yield: float | None
+    record: dict
 
 
 @dataclass

@@ -20,12 +20,14 @@ from explorer.pipeline.context import RunContext, open_context
 from explorer.pipeline.memo import cached_report
 from explorer.pipeline.report.write import write_run_report
 from explorer.pipeline.stages import (
+    answer_stage,
     bands_stage,
     confirmation_stage,
     datasheet_stage,
     optimum_stage,
     plan_stage,
     pool_stage,
+    search_stage,
     start_pool,
     survey_stage,
     write_stage,
@@ -55,6 +57,8 @@ class PipelineResult:
     robust: Any = None  # explorer.pipeline.robust_stage.RobustStage (yields, candidates, references)
     bands: dict[int, Any] = field(default_factory=dict)  # rank -> BandResult over the unknowns
     tuned: dict[int, dict] = field(default_factory=dict)  # rank -> tuning record
+    search: Any = None  # explorer.analysis.search.SearchResult with [search]
+    answer: dict | None = None  # explorer.analysis.search.answer: status, nearest miss, trade-offs
 
     @property
     def n_failures(self) -> int:
@@ -111,10 +115,16 @@ def _run(ctx: RunContext, *, report: bool) -> PipelineResult:
     t0 = time.perf_counter()
     start_pool(ctx)  # the pool's workers start while the sweep runs
     survey = survey_stage(ctx)  # sweep, rank; yields, candidates, references
-    plan = plan_stage(ctx, survey)  # the confirmation's tasks, each design tuned
+    if ctx.study.search.enabled and ctx.top_k > 0:
+        plan, search = search_stage(ctx, survey)  # rounds until top_k designs meet every requirement
+    else:
+        plan, search = plan_stage(ctx, survey), None  # the top_k distinct designs, each tuned
+    answer = answer_stage(ctx, survey, search)  # meets, or the nearest miss and the trade-offs
     pool = pool_stage(ctx, plan)  # the confirmation, then its bands: in the pool beside this process
     optimum = optimum_stage(ctx)  # the exact optimum and its own runs, here
-    confirmation = confirmation_stage(ctx, survey, plan, optimum, pool)  # the verdicts, the recommendation
+    confirmation = confirmation_stage(
+        ctx, survey, plan, optimum, pool, answer
+    )  # the verdicts, the recommendation
     sheets = datasheet_stage(ctx, confirmation, pool)  # the recommended design's datasheet
     bands = bands_stage(ctx, plan, optimum, confirmation, pool)  # the bands over the unknowns
     final, files = write_stage(ctx, survey, optimum, confirmation, bands, sheets)
@@ -136,6 +146,8 @@ def _run(ctx: RunContext, *, report: bool) -> PipelineResult:
         robust=robust,
         bands=bands.bands,
         tuned={**plan.tuned, **optimum.tuned},
+        search=search,
+        answer=answer.record if answer is not None else None,
     )
     if report:
         ctx.say("report ...")

@@ -12,11 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from explorer.analysis.optimise import optimise
+from explorer.analysis.search import YieldModel, answer, attach_answer, outcome_from_runs, run_search
 from explorer.analysis.survey.study_survey import run_study
 from explorer.core.io import dumps, write_csv_atomic, write_text_atomic
 from explorer.inputs.study import resolved_study_json
 from explorer.pipeline.confirmation import confirm, confirm_verdicts, final_ranking
-from explorer.pipeline.context import Bands, Confirmation, Optimum, Plan, RunContext, Survey
+from explorer.pipeline.context import Answer, Bands, Confirmation, Optimum, Plan, RunContext, Survey
 from explorer.pipeline.controllers import (
     add_band_columns,
     add_tuning_columns,
@@ -39,11 +40,13 @@ __all__ = [
     "start_pool",
     "survey_stage",
     "plan_stage",
+    "search_stage",
     "pool_stage",
     "optimum_stage",
     "confirmation_stage",
     "datasheet_stage",
     "bands_stage",
+    "answer_stage",
     "write_stage",
 ]
 
@@ -106,6 +109,94 @@ def plan_stage(ctx: RunContext, survey: Survey) -> Plan:
             ctx.study, tasks, ctx.tests, ctx.requirements, ctx.cache, backend=ctx.backend, jobs=ctx.jobs
         )
     return Plan(tasks, tuned)
+
+
+def search_stage(ctx: RunContext, survey: Survey) -> tuple[Plan, object]:
+    """With ``[search]``: confirm designs in rounds until ``top_k`` pass every requirement on
+    every repeat, at nominal and across the band (:func:`explorer.analysis.search.run_search`),
+    each round through the full model like the plain confirmation (tuned, tested, banded; on the
+    pool; cached, so that a resumed run follows the same path). Returns the plan of every design
+    confirmed, with the reference designs, and the search's result."""
+    robust, ranked = survey.robust, survey.result.ranked
+    spec = ctx.study.search
+    done = Plan([], {})
+
+    def evaluate(rows):
+        return _evaluate_round(ctx, rows, done)
+
+    first = [int(r) for r in robust.task_rows["rank"]] if robust is not None else None
+    n = ctx.tests.labels
+    runs = len(n) * (1 + (ctx.study.unknowns.samples if ctx.study.unknowns.enabled else 0))
+    cost = runs + (ctx.study.tuning.max_simulations if ctx.study.tuning.auto else 0)
+    result = run_search(
+        ranked,
+        evaluate,
+        ctx.requirements,
+        top_k=ctx.top_k,
+        budget=spec.budget,
+        round_size=max(spec.round_size, len(first or ())),
+        max_rounds=spec.max_rounds,
+        seed=spec.seed,
+        surrogate=spec.surrogate,
+        min_separation=ctx.study.ranking.min_separation,
+        first=first,
+        cost_estimate=cost,
+        log=ctx.say,
+    )
+    if robust is not None:  # the recommendation is made from every design the search confirmed
+        confirmed = [int(r) for rd in result.rounds for r in rd.ranks]
+        robust.result.candidates = ranked.set_index("rank").loc[confirmed].reset_index()
+        refs = robust.reference_tasks(ctx.study, ctx.tests)
+        refs, tuned = tune_tasks(
+            ctx.study, refs, ctx.tests, ctx.requirements, ctx.cache, backend=ctx.backend, jobs=ctx.jobs
+        )
+        done.tasks += refs
+        done.tuned.update(tuned)
+    return done, result
+
+
+def _evaluate_round(ctx: RunContext, rows, done: Plan) -> list:
+    """One round of the search: the rows' designs tuned, tested and banded; one outcome each."""
+    study = ctx.study
+    ctx.say(f"search: {len(rows)} designs through the full model ...")
+    tasks = build_tasks(study, rows, ctx.tests, len(rows))
+    with ctx.timed("tuning_s"):
+        tasks, tuned = tune_tasks(
+            study, tasks, ctx.tests, ctx.requirements, ctx.cache, backend=ctx.backend, jobs=ctx.jobs
+        )
+    kw = dict(backend=ctx.backend, jobs=ctx.jobs)
+    with ctx.timed("simulations_s"):
+        results = run_tasks(
+            tasks,
+            ctx.cache,
+            **kw,
+            scheduler=ctx.scheduler,
+            progress=ctx.progress,
+            min_parallel=ctx.min_parallel,
+            stop=ctx.stop,
+        )
+    with ctx.timed("bands_pool_s"):
+        known = band_simulations(study, tasks, ctx.tests, ctx.cache, tuned, **kw, stop=ctx.stop)
+        bands = band_results(study, tasks, results, ctx.tests, ctx.cache, tuned, **kw, known=known)
+    done.tasks += tasks
+    done.tuned.update(tuned)
+    samples = study.unknowns.samples if study.unknowns.enabled else 0
+    outcomes = []
+    for rank in dict.fromkeys(t.rank for t in tasks):
+        ts = [t for t in tasks if t.rank == rank]
+        recs = {t.label: results.get(t.key) or {} for t in ts}
+        cost = len(ts) * (1 + samples) + int(tuned.get(rank, {}).get("n_simulations") or 0)
+        outcomes.append(
+            outcome_from_runs(
+                rank,
+                {label: r.get("metrics", {}) for label, r in recs.items()},
+                {label: bool(r.get("success")) for label, r in recs.items()},
+                ctx.requirements,
+                band=bands.get(rank),
+                simulations=cost,
+            )
+        )
+    return outcomes
 
 
 def pool_stage(ctx: RunContext, plan: Plan) -> PoolWork:
@@ -176,7 +267,7 @@ def optimum_stage(ctx: RunContext) -> Optimum:
 
 
 def confirmation_stage(
-    ctx: RunContext, survey: Survey, plan: Plan, optimum: Optimum, pool: PoolWork
+    ctx: RunContext, survey: Survey, plan: Plan, optimum: Optimum, pool: PoolWork, ans: Answer | None = None
 ) -> Confirmation:
     """The confirmation table (``confirmed.csv``: the simplified model's columns beside the full
     model's metrics and verdicts, the recommended design first) and ``requirements.csv``."""
@@ -195,7 +286,23 @@ def confirmation_stage(
     verdicts = confirm_verdicts(lookup, results, tasks, ctx.requirements, optimum=best)
     if robust is not None:
         confirmed = robust.label(confirmed)  # the recommendation, its row first
+        if ans is not None:
+            _settle_answer(ans, robust.recommendation)
+            robust.recommendation = attach_answer(robust.recommendation, ans.record)
     return Confirmation(tasks, results, confirmed, verdicts)
+
+
+def _settle_answer(ans: Answer, recommendation: dict | None) -> None:
+    """Name the run's recommended design in the answer when it is one of those that meet."""
+    rank = ((recommendation or {}).get("design") or {}).get("rank")
+    if (
+        ans.record.get("meeting")
+        and rank is not None
+        and rank != (ans.record.get("design") or {}).get("rank")
+    ):
+        ans.record = answer(
+            ans.search, min_yield=ans.min_yield, yield_model=ans.yield_model, prefer=int(rank)
+        )
 
 
 def datasheet_stage(ctx: RunContext, confirmation: Confirmation, pool: PoolWork) -> dict:
@@ -258,6 +365,22 @@ def bands_stage(
         files["bands"] = ctx.out / "bands.csv"
         write_csv_atomic(files["bands"], bands_table(bands, confirmed))
     return Bands(confirmed, bands, files)
+
+
+def answer_stage(ctx: RunContext, survey: Survey, search) -> Answer | None:
+    """The search's answer: ``status``, the nearest miss, the computed trade-offs, one sentence
+    (:func:`explorer.analysis.search.answer`); None without a search. When a design meets, the
+    recommendation is made among those that meet (the confirmation stage attaches the answer)."""
+    if search is None:
+        return None
+    study, robust = ctx.study, survey.robust
+    with ctx.timed("answer_s"):
+        ym = YieldModel.from_study(study, ctx.requirements) if robust is not None else None
+        ans = answer(search, min_yield=study.ranking.min_yield, yield_model=ym)
+    if robust is not None and ans.get("meeting"):
+        cand = robust.result.candidates
+        robust.result.candidates = cand[cand["rank"].isin(ans["meeting"])].reset_index(drop=True)
+    return Answer(search, ym, study.ranking.min_yield, ans)
 
 
 def _count(n: int) -> str:

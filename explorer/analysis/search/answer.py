@@ -289,11 +289,18 @@ def _choose(rows):
     return min(rows, key=key)
 
 
-def answer(result, *, min_yield: float | None = None, yield_model: YieldModel | None = None) -> dict:
+def answer(
+    result,
+    *,
+    min_yield: float | None = None,
+    yield_model: YieldModel | None = None,
+    prefer: int | None = None,
+) -> dict:
     """The answer of ``result`` (a :class:`explorer.analysis.search.loop.SearchResult`); see the
     module docstring. ``min_yield``: ``[ranking] min_yield`` as the study states it (None: the
     yield is no requirement of the run); ``yield_model``: for the tolerance row (None: no
-    tolerance row)."""
+    tolerance row); ``prefer``: the design (rank) to name when it is one of those that meet (the
+    run's recommendation), instead of the lowest pilot flow."""
     reqs = tuple(result.requirements)
     pool = result.pool
     use_yield = min_yield is not None and pool is not None and "yield" in pool.columns
@@ -317,7 +324,7 @@ def answer(result, *, min_yield: float | None = None, yield_model: YieldModel | 
     search["full_model_passing"] = [int(r) for r in full]
     meeting = [r for r in full if min_yield is None or ys[r] >= min_yield]
     if meeting:
-        best = _choose([(pos[r], rows[r]) for r in meeting])[1]
+        best = rows[prefer] if prefer in meeting else _choose([(pos[r], rows[r]) for r in meeting])[1]
         r_best = int(best["rank"])
         y_txt = (
             f", with a yield of {ys[r_best]:.1%} (at least {min_yield:.1%})" if min_yield is not None else ""
