@@ -1,0 +1,85 @@
+"""The closed loop through the whole run, on a small study: rounds of designs through the full
+model until top_k pass on every repeat and across the band; the answer and its trade-offs, each
+row checked by rerunning the study it relaxes."""
+
+import json
+
+import pandas as pd
+import pytest
+
+import explorer
+from explorer.pipeline import run_pipeline
+
+STUDY = """
+[study]
+name = "loop"
+[design_space]
+A_r0 = { min = "0.08 mm^2", max = "0.2 mm^2", n = 13 }
+d = { min = "0.6 mm", max = "1.2 mm", n = 13 }
+benders = ["CMBR05", "CMBR08"]
+[ranking]
+top_k = 2
+[tests]
+steps = ["1 mm"]
+sines = ["50 Hz"]
+step_repeats = 2
+sine_cycles = 1
+sine_settling_cycles = 1
+[requirements]
+rise_time_ms = "<= 7"
+overshoot_pct = "OVERSHOOT"
+[tuning]
+mode = "fixed"
+[unknowns]
+samples = 4
+[search]
+budget = 200
+round_size = 3
+"""
+
+
+def _run(tmp_path, name, overshoot, extra=""):
+    p = tmp_path / f"{name}.toml"
+    p.write_text(STUDY.replace('"OVERSHOOT"', f'"{overshoot}"\n{extra}'))
+    out = tmp_path / name
+    res = run_pipeline(explorer.load_study(p), out, backend="serial", report=False, progress=False)
+    return res, json.loads((out / "recommendation.json").read_text())
+
+
+def _meets_every_row(out, rank) -> bool:
+    """Every requirement of the design met in requirements.csv, read as a user would."""
+    req = pd.read_csv(out / "requirements.csv")
+    mine = req[req["rank"] == rank]
+    return len(mine) > 0 and (mine["verdict"] == "met").all()
+
+
+@pytest.mark.slow
+def test_the_loop_finds_passing_designs_the_first_round_missed(tmp_path):
+    res, rec = _run(tmp_path, "meets", "<= 10")
+    s = res.search
+    first = set(s.rounds[0].ranks)
+    assert s.n_rounds >= 2
+    assert len(first & set(s.passing)) < 2  # the first round alone did not give top_k passing designs
+    assert set(s.passing) - first  # a later round found one
+    assert rec["status"] == "meets" and rec["trade_offs"] == []
+    assert rec["design"]["rank"] in s.passing
+    assert _meets_every_row(tmp_path / "meets", rec["design"]["rank"])
+    # the confirmation table holds every design the search confirmed
+    confirmed = pd.read_csv(tmp_path / "meets" / "confirmed.csv")
+    assert {r for rd in s.rounds for r in rd.ranks} <= set(confirmed["rank"])
+
+
+@pytest.mark.slow
+def test_no_design_meets_and_each_trade_off_is_checked_by_rerunning_its_relaxed_study(tmp_path):
+    res, rec = _run(tmp_path, "strict", "<= 0.001")
+    assert rec["status"] == "no design meets"
+    assert rec["nearest_miss"] is not None
+    rows = [r for r in rec["trade_offs"] if r.get("design") and r.get("kind") == "requirement"]
+    assert rows, rec["trade_offs"]
+    for row in rows:  # each row: the study with what it relaxes, run again
+        relax = [x for x in [row, *row["together_with"]] if x["kind"] == "requirement"]
+        extra = "\n".join(f'{x["relaxes"]} = "{x["to"]}"' for x in relax)
+        res2, _ = _run(tmp_path, f"relaxed_{row['relaxes']}", "<= 0.001", extra)
+        admitted = row["design"]["rank"]
+        assert admitted in res2.search.outcomes, (row, res2.search.table())
+        assert res2.search.outcomes[admitted].passes(res2.requirements), row
