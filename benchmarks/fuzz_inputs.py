@@ -1,6 +1,7 @@
 """Longer fuzz campaign of the inputs (issue 16, build item 10): random mutated study files and
-command lines, many more than CI runs (tests/test_fuzz.py), with the same contract: one line
-and a documented exit status, or a result; never a traceback, never a hang.
+command lines, many more than CI runs (tests/inputs/test_study_fuzz.py,
+tests/cli/test_commands_fuzz.py), with the same contract: one line and a documented exit status,
+or a result; never a traceback, never a hang.
 
     python benchmarks/fuzz_inputs.py [--studies 2000] [--cli 300] [--runs 20] [--seed N]
 
@@ -23,7 +24,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
-from _fuzz import EXIT_STATUSES, PAPER, check_cli, check_load, cli_args, mutated_study  # noqa: E402
+from helpers.fuzzing import EXIT_STATUSES, PAPER, check_cli, check_load, cli_args, mutated_study  # noqa: E402
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 

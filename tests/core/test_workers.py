@@ -1,0 +1,95 @@
+"""Worker processes die with the run that started them (explorer.core.workers)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+def _children(pid: int) -> list[int]:
+    """Every descendant of ``pid`` (from /proc)."""
+    parents = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat_ = Path(f"/proc/{d}/stat").read_text()
+            except OSError:
+                continue
+            parents[int(d)] = int(stat_.rsplit(")", 1)[1].split()[1])
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parents.items() if pp == p]
+        out += kids
+        todo += kids
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")  # a zombie has exited (its reaper may be slow)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+def test_workers_die_with_a_killed_run(tmp_path, one_step_study_file):
+    """Defect 11: after kill -9 of ``explorer run`` with a real loky pool (min_parallel = 0),
+    no worker or resource tracker of that run is alive 5 s later (they lived on for minutes)."""
+    import signal
+    import time
+
+    p = one_step_study_file('[execution]\nbackend = "loky"\njobs = 2\nmin_parallel = 0\n')
+    text = p.read_text().replace("top_k = 1", "top_k = 40").replace("sines = []", 'sines = ["5 Hz"]')
+    text = text.replace(
+        'A_r0 = { min = "0.08 mm^2", max = "0.2 mm^2", n = 13 }',
+        'A_r0 = { min = "0.08 mm^2", max = "0.3 mm^2", n = 60 }',
+    )
+    p.write_text(text)
+    run = subprocess.Popen(
+        [sys.executable, "-m", "explorer.cli", "run", str(p), "--out", str(tmp_path / "o")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    kids: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and run.poll() is None:
+            kids = _children(run.pid)
+            cmds = [Path(f"/proc/{k}/cmdline").read_bytes() for k in kids if _alive(k)]
+            if sum(b"loky" in c and b"resource_tracker" not in c for c in cmds) >= 2:
+                time.sleep(0.5)
+                kids = _children(run.pid)
+                break
+            time.sleep(0.1)
+        assert run.poll() is None, "the run ended before its workers could be seen: make it longer"
+        assert len(kids) >= 2, kids
+        os.kill(run.pid, signal.SIGKILL)
+        run.wait(timeout=30)
+        time.sleep(5)
+        alive = [k for k in kids if _alive(k)]
+        assert not alive, [Path(f"/proc/{k}/cmdline").read_bytes()[:120] for k in alive]
+        # nobody holds the dead run's stdout any more: reading it reaches end-of-file (a stray
+        # worker holding the pipe would block the read: read in a thread, with a deadline)
+        import threading
+
+        got: list[bytes] = []
+        reader = threading.Thread(target=lambda: got.append(run.stdout.read()), daemon=True)
+        reader.start()
+        reader.join(timeout=30)
+        assert not reader.is_alive(), "the dead run's stdout is still held open (no end-of-file in 30 s)"
+        assert got and isinstance(got[0], bytes), got
+    finally:
+        if run.poll() is None:
+            run.kill()
+        for k in set(kids) | set(_children(run.pid)):  # orphans too, should the test fail
+            try:
+                os.kill(k, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        run.stdout.close()

@@ -1,0 +1,231 @@
+"""Simplified and full model agree on the null leakage (issue 10, item 5), seated or floating.
+
+At null the pressure force (p - p_T) pi d^2/4 on the closure member (eq 18) plus the
+hysteresis remnant force K_dv |n| (eqs 23-24) is held by the pre-compression k_rb x0
+(eq 17); below that the valve floats off its seat to the opening where the force balance
+meets the orifice balance (11), (14), (16). The simplified model solves that balance
+(explorer.physics.simplified.null_float_eq11_14_18, through design.evaluate_arrays); the full model
+integrates eqs (1)-(26) through a small step and its return to zero. Both are swept over x0
+from 0 to beyond the fail-safe value of eq (34), on the paper's stage and on a larger one.
+
+In the floating region the full model's closure members flutter at about 800 Hz against the
+pilot chambers (20-55 um peak to peak) instead of resting at the static balance; the mean
+leakage of that flutter stays within 7 % of the static balance's.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from helpers.paths import ROOT
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from explorer.inputs.study import load_study
+from explorer.physics.constraints import BOUC_WEN_DEFAULTS, REMNANT_VOLTAGE, Stage, evaluate_arrays
+from explorer.physics.params import Bender, MainStage, Oil, OperatingPoint
+from explorer.physics.simplified import bouc_wen_remnant_eq24, valve_area_eq15_16
+from explorer.physics.transient import Pilot, StepTest, simulate, system_from_study
+from explorer.physics.transient import model as M
+from explorer.physics.transient.paper import CMBR08, paper_study
+
+CMBR05 = Bender("CMBR05", L_max=70e-6, F_b_max=29.0, k_rb=410000.0)
+
+#: (label, study sections, design without x0): the paper's stage and design; an 8 mm spool,
+#: 8 mm slot, 0.8 mm stroke at 280 bar with a smaller nozzle and a softer bender
+STAGES = {
+    "paper 7 mm/210 bar, d 1 mm, CMBR08": (
+        dict(main_stage=MainStage(), operating_point=OperatingPoint()),
+        dict(A_r0=1e-7, d=1e-3, bender=CMBR08),
+    ),
+    "8 mm/280 bar, d 0.7 mm, CMBR05": (
+        dict(
+            main_stage=MainStage(spool_diameter=8e-3, slot_width=8e-3, max_stroke=0.8e-3),
+            operating_point=OperatingPoint(supply_pressure=280e5, tank_pressure=1e5),
+        ),
+        dict(A_r0=0.15e-6, d=0.7e-3, bender=CMBR05),
+    ),
+}
+SMALL_STEP = 0.1  # of the stroke
+
+
+def _stage(sections, remnant_voltage):
+    return Stage(
+        sections["main_stage"], sections["operating_point"], Oil(), 1e-6, 1.2, remnant_voltage=remnant_voltage
+    )
+
+
+def _simplified(stage, design, x0):
+    b = design["bender"]
+    o = evaluate_arrays(stage, design["A_r0"], design["d"], b.L_max, b.F_b_max, b.k_rb, x0)
+    return o
+
+
+@pytest.mark.parametrize("hysteresis", [False, True], ids=["no hysteresis", "Bouc-Wen"])
+@pytest.mark.parametrize("label", list(STAGES))
+def test_simplified_null_leakage_matches_full_model(label, hysteresis):
+    """q_null of the simplified model within 10 % of the full model's after a return to zero
+    from a 10 %-of-stroke step, for x0 from 0 (floating wide open) to 1.3x the fail-safe value
+    (seated). The remnant force of the simplified model is the Bouc-Wen remnant of eq (24)
+    over the drive this test made (0 -> its largest amplifier voltage -> 0, one cycle), the
+    one input the simplified model cannot know; with the hysteresis off it is zero."""
+    sections, design = STAGES[label]
+    study = paper_study(**sections, pilot=Pilot(hysteresis=hysteresis))
+    stage0 = _stage(sections, 0.0)
+    x0_fs = float(stage0.x0_failsafe(design["d"], design["bender"].k_rb))
+    x_max = float(_simplified(stage0, design, x0_fs)["x_max"])
+    test = StepTest(SMALL_STEP * sections["main_stage"].max_stroke, repeats=1)
+    floating = 0
+    worst = 0.0
+    for x0 in np.linspace(0.0, 1.3 * x0_fs, 9):
+        system = system_from_study(study, x0=float(x0), x_max=x_max, **design)
+        r = simulate(system, test)
+        assert r.success, r.message
+        swing = float(np.abs(r.Y[:, [M.IVAL, M.IVAR]]).max())
+        pl = system.pilot
+        n = (
+            bouc_wen_remnant_eq24(pl.bw_alpha * pl.bw_dv, pl.bw_beta, pl.bw_delta, swing, cycles=1)
+            if hysteresis
+            else 0.0
+        )
+        o = _simplified(_stage(sections, abs(n)), design, x0)
+        q_full = r.metrics["q_null_lpm"]
+        q_simple = float(o["q_null"]) * 6e4
+        floating += float(o["x_null"]) > 0
+        worst = max(worst, abs(q_simple / q_full - 1))
+        print(f"{label} x0 {x0 * 1e6:6.1f} um: simplified {q_simple:.4f}, full {q_full:.4f} L/min")
+        assert q_simple == pytest.approx(q_full, rel=0.10), (
+            f"x0 = {x0 * 1e6:.1f} um: simplified {q_simple:.4f} L/min (x_null {float(o['x_null']) * 1e6:.2f} um), "
+            f"full {q_full:.4f} L/min (x {r.metrics['x_null_l_um']:.2f}/{r.metrics['x_null_r_um']:.2f} um)"
+        )
+    assert floating >= 4  # the sweep covers the floating region, not only seated valves
+
+
+def test_seated_valve_leaks_the_series_orifice_flow():
+    """Above the floating limit x_null = 0 and q_null is eq (11)-(16) in series (the old
+    seated formula), for the paper's design with its fail-safe x0 and the default remnant."""
+    o = evaluate_arrays(Stage(), 1e-7, 1e-3, 115e-6, 39.0, 340e3, 5.793e-5)
+    assert float(o["x_null"]) == 0.0
+    assert float(o["q_null"]) == pytest.approx(float(o["q_null_seated"]), rel=1e-9)
+    assert float(o["q_null"]) * 6e4 == pytest.approx(0.02923, abs=5e-5)
+
+
+def test_floating_limit_is_the_force_balance():
+    """The valve lifts exactly where k_rb x0 = (p_null - p_T) pi d^2/4 + K_dv |n|: just below
+    that x0 it is open, just above it seated (paper's stage, default remnant)."""
+    stage = Stage()
+    op = stage.operating_point
+    A_r0, d, k, F = 1e-7, 1e-3, 340e3, 39.0
+    A_lv = math.pi * d * 1e-6
+    p = (A_r0**2 * op.supply_pressure + A_lv**2 * op.tank_pressure) / (A_r0**2 + A_lv**2)
+    x0_lift = ((p - op.tank_pressure) * math.pi * d * d / 4 + F / 100.0 * REMNANT_VOLTAGE) / k
+    o = evaluate_arrays(stage, A_r0, d, 115e-6, F, k, np.array([x0_lift * 0.999, x0_lift * 1.001]))
+    assert o["x_null"][0] > 0.0 and o["x_null"][1] == 0.0
+    # the opening just below the limit is small and the balance holds there
+    x = o["x_null"][0]
+    assert 0 < x < 0.01 * x0_lift
+
+
+def test_minimum_x0_design_leaks_like_the_full_model():
+    """Issue 10: with x0 = 0 the paper's stage tabulated 0.029 L/min while the full model leaks
+    0.6 L/min per valve; the simplified model now reports the floating valve's leakage."""
+    o = evaluate_arrays(Stage(), 1e-7, 1e-3, 115e-6, 39.0, 340e3, 0.0)
+    assert 0.55 < float(o["q_null"]) * 6e4 < 0.75
+    assert 20e-6 < float(o["x_null"]) < 40e-6
+
+
+def test_default_remnant_is_the_bouc_wen_of_the_full_model_defaults():
+    """REMNANT_VOLTAGE comes from eq (24) with the full model's default coefficients over the
+    largest drive, 0 -> V_max -> 0 three times; a single drive gives the value
+    Pilot.bw_dv's documentation quotes (-7.8 V first stroke, -8.0 V repeated)."""
+    pl = Pilot()
+    assert BOUC_WEN_DEFAULTS["alpha_dv"] == pytest.approx(pl.bw_alpha * pl.bw_dv)
+    assert BOUC_WEN_DEFAULTS["beta"] == pl.bw_beta and BOUC_WEN_DEFAULTS["delta"] == pl.bw_delta
+    one = bouc_wen_remnant_eq24(0.24, 0.012, 0.012, 100.0, cycles=1)
+    assert one == pytest.approx(-7.75, abs=0.05)
+    assert REMNANT_VOLTAGE == pytest.approx(8.0, abs=0.05)
+    # closed form of one 0 -> V -> 0 drive for beta = delta = b (dn/dV = a - 2 b n rising,
+    # a while n > 0 falling, a + 2 b n once n < 0): independent check of the integration
+    a, b, V = 0.24, 0.012, 100.0
+    n_top = a / (2 * b) * (1 - math.exp(-2 * b * V))
+    V_zero = V - n_top / a  # where n crosses 0 on the way down
+    n_end = -a / (2 * b) * (1 - math.exp(-2 * b * V_zero))
+    assert one == pytest.approx(n_end, abs=2e-3)
+
+
+def test_valve_area_smooth_bore_limit_within_its_bound():
+    """The p-norm smooth minimum of curtain pi d (x + r) and bore pi d^2/4 is never above the
+    hard minimum and at most 2^(-1/16) = 4.2 % below it (where they are equal), and the
+    simplified and the full model use the same formula."""
+    d, r = 0.45e-3, 1e-6
+    x = np.linspace(0.0, d, 2001)
+    A = valve_area_eq15_16(x, d, r)
+    hard = np.minimum(math.pi * d * (x + r), math.pi * d * d / 4)
+    assert (A <= hard * (1 + 1e-12)).all()
+    assert (A >= hard * 2 ** (-1 / 16) * (1 - 1e-12)).all()
+    assert (A / hard).min() == pytest.approx(2 ** (-1 / 16), abs=1e-3)  # reached where x + r = d/4
+    for xi in (0.0, 30e-6, d / 4, 0.3e-3):
+        assert M.valve_area(xi, d, r, False, 16.0) == pytest.approx(
+            float(valve_area_eq15_16(xi, d, r)), rel=1e-12
+        )
+    # far below the bore (the paper's x_max, A_c/A_n = 0.22) it is the curtain area to 1e-9
+    assert M.valve_area(54.06e-6, 1e-3, r, False, 16.0) == pytest.approx(math.pi * 1e-3 * 55.06e-6, rel=1e-9)
+
+
+def test_floating_valve_flutter_is_not_numerics():
+    """With x0 = 0 the paper's closure members flutter at null (about 800 Hz, 50 um peak to
+    peak, near the bender's own m0/k_rb frequency of 656 Hz) rather than rest at the static
+    balance: tolerances 100x tighter, a 4x smaller largest step and half the output step give
+    the same frequency, amplitude (5 %) and mean leakage (2 %)."""
+    from explorer.physics.transient import Solver
+    from explorer.physics.transient.paper import paper_system
+
+    system = paper_system().with_(x0=0.0)
+    out = []
+    for sol in (None, Solver(rtol=1e-6, atol=1e-7, max_step=2.5e-5, output_step=5e-6)):
+        r = simulate(system, StepTest(0.1e-3, repeats=1), solver=sol)
+        h = r.history()
+        z = h["t"] > h["t"][-1] - 5e-3
+        x = h["x_l"][z]
+        crossings = np.nonzero(np.diff(np.sign(x - 0.5 * (x.max() + x.min()))))[0]
+        out.append((crossings.size / 2 / 5e-3, np.ptp(x), r.metrics["q_null_lpm"]))
+    (f1, a1, q1), (f2, a2, q2) = out
+    assert 700 < f1 < 900 and f2 == pytest.approx(f1, rel=0.05)
+    assert a1 > 30e-6 and a2 == pytest.approx(a1, rel=0.05)
+    assert q2 == pytest.approx(q1, rel=0.02)
+
+
+def test_the_simplified_remnant_follows_the_studys_hysteresis():
+    """Both models describe one valve: the simplified null leakage's remnant is eq (24) with the
+    study's [pilot] Bouc-Wen coefficients (none with hysteresis off), the default 7.99 V with
+    the defaults; a wider loop leaks more at null."""
+    study = load_study(ROOT / "studies" / "paper.toml")
+    assert study.stage().remnant_voltage == pytest.approx(REMNANT_VOLTAGE, rel=1e-12)
+    wide = study.replace(pilot={"bw_dv": 0.29})
+    assert wide.stage().remnant_voltage == pytest.approx(
+        abs(bouc_wen_remnant_eq24(0.29, 0.012, 0.012, 100.0, 3))
+    )
+    assert study.replace(pilot={"hysteresis": False}).stage().remnant_voltage == 0.0
+    args = dict(A_r0=1e-7, d=0.8e-3, L_max=115e-6, F_b_max=39.0, k_rb=340000.0)
+    q = [
+        evaluate_arrays(s.stage(), x0=float(s.stage().x0_failsafe(0.8e-3, 340000.0)), **args)["q_null"]
+        for s in (study.replace(pilot={"hysteresis": False}), study, wide)
+    ]
+    assert q[0] <= q[1] <= q[2] and q[2] > q[0]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    gap=st.floats(0.0, 5e-3),
+    d=st.floats(0.1e-3, 3e-3),
+    p=st.sampled_from([1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]),
+)
+def test_full_model_valve_area_is_the_p_norm_of_its_docstring(gap, d, p):
+    """The full model's bore limit computes (1 + (A_c/A_n)^p)^(-1/p) by squarings and square roots
+    when p is a power of two (its default 16): the same value as the two powers, to rounding,
+    from far below the bore to far above it."""
+    r = 1e-6
+    Ac = math.pi * d * (gap + r)
+    An = math.pi * d * d / 4
+    expected = Ac * (1.0 + (Ac / An) ** p) ** (-1.0 / p)
+    assert M.valve_area(gap, d, r, False, p) == pytest.approx(expected, rel=1e-13, abs=1e-300)

@@ -1,0 +1,66 @@
+"""The robust part of a run (explorer.pipeline.robust_stage; issue 12) on the paper's study:
+distinct candidates, the recommendation, the paper's design as a reference with its own yield."""
+
+from __future__ import annotations
+
+import pytest
+from helpers.paths import PAPER
+
+import explorer
+from explorer.analysis.robust.selection import design_distance
+from explorer.analysis.robust.tolerances import study_tolerances, yield_arrays
+from explorer.analysis.survey.study_survey import run_study
+from explorer.inputs.study.tolerances import PARAMETERS
+from explorer.pipeline.robust_stage import robust_stage
+
+
+@pytest.fixture(scope="module")
+def paper():
+    study = explorer.load_study(PAPER)
+    sr = run_study(study)
+    rs = robust_stage(study, sr)
+    rs.recommend(None)
+    return study, sr, rs
+
+
+def test_confirmed_candidates_are_pairwise_distinct(paper):
+    study, sr, rs = paper
+    c = rs.task_rows
+    assert len(c) == study.ranking.top_k
+    spans = rs.result.spans
+    for i in range(len(c)):
+        for j in range(i + 1, len(c)):
+            assert design_distance(c, i, j, spans) >= study.ranking.min_separation
+    # across benders: every bender that has an eligible design is among the candidates
+    assert set(c["bender"]) == set(rs.result.ranking.table["bender"])
+
+
+def test_recommendation_meets_the_yield_or_says_why_not(paper):
+    study, sr, rs = paper
+    rec = rs.recommendation
+    best = rec["design"]
+    if rec["meets_min_yield"]:
+        assert best["yield"] >= study.ranking.yield_target and best["stroke_margin_p05_um"] > 0
+    else:
+        # no design does: it says so, names the tolerance and recommends the highest yield
+        assert "No design of this study meets the yield" in rec["text"]
+        worst = rec["worst_tolerance"]["parameter"]
+        assert worst in PARAMETERS and PARAMETERS[worst][1] in rec["text"]
+        assert best["yield"] == pytest.approx(rs.task_rows["yield"].max())
+        assert best["yield"] <= sr.ranked["yield"].max()
+        assert rec["binding_constraint"]["constraint"] in rec["text"] or "fails most often" in rec["text"]
+
+
+def test_the_papers_design_is_a_reference_with_its_own_yield(paper):
+    study, sr, rs = paper
+    refs = rs.recommendation["reference_designs"]
+    assert [r["name"] for r in refs] == ["paper"]
+    r = refs[0]
+    assert r["bender"] == "CMBR08" and r["A_r0_mm2"] == pytest.approx(0.1) and r["d_mm"] == pytest.approx(1.0)
+    assert r["x0_mm"] == pytest.approx(0.05793, abs=5e-6)  # Table 3's fail-safe x0
+    tol = study_tolerances(study)
+    b = list(study.catalog)
+    i = [x.name for x in b].index("CMBR08")
+    own = yield_arrays(study.stage(), b, [1e-7], [1e-3], [i], [r["x0_mm"] * 1e-3], tol, fail_safe=True)
+    assert r["yield"] == pytest.approx(float(own["yield"][0]))
+    assert "Reference design paper" in rs.recommendation["text"]
