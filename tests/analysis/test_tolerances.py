@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers.design_core import design_core_samples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -129,31 +130,7 @@ def test_percentiles_and_counts_match_numpy_on_the_same_samples(d, x0_factor, q_
     x0 = x0_factor * float(st.x0_failsafe(d, BENDERS[b].k_rb))
     o = yield_arrays(st, BENDERS, [A], [d], [b], [x0], tol, fail_safe=True, samples=s)
     # the same samples through design.evaluate_arrays, one stage per sample
-    sm, fm, ok = [], [], []
-    for j in range(s.n):
-        oil = dataclasses.replace(st.oil, discharge_coefficient=0.7 * s.Cd_mul[j])
-        opp = dataclasses.replace(st.operating_point, supply_pressure=210e5 + s.pP_add[j])
-        stj = dataclasses.replace(st, oil=oil, operating_point=opp)
-        bb = BENDERS[b]
-        K = bb.k_rb * s.bender_mul[2, b, j]
-        xs = max(x0 + s.x0_add[j], 0.0)
-        e = evaluate_arrays(
-            stj,
-            A * s.A_mul[j],
-            d + s.d_add[j],
-            bb.L_max * s.bender_mul[0, b, j],
-            bb.F_b_max * s.bender_mul[1, b, j],
-            K,
-            xs,
-            fail_safe=False,
-        )
-        sm.append(float(e["stroke_margin"]))
-        fm.append(float(e["force_margin"]))
-        ok.append(
-            bool(e["feasible"])
-            and K * xs >= float(e["F_flow0"])
-            and (q_max is None or float(e["q_null"]) <= q_max * (1 + 1e-9))
-        )
+    ok, sm, fm = design_core_samples(st, BENDERS, A, d, b, x0, s, q_max)
     assert o["yield"][0] == pytest.approx(np.mean(ok), abs=1.5 / s.n)  # one sample at a bisection tie
     if q_max is not None:
         assert 0 < o["fail_null_leakage"][0] or o["yield"][0] == pytest.approx(np.mean(ok), abs=1e-12)

@@ -8,13 +8,16 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from helpers.cli import one_line_user_error, run_cli, run_explorer
+from helpers.design_core import design_core_samples
 from helpers.paths import PAPER, ROOT
 from helpers.sandbox import read_only_runner
 from helpers.study_files import write
 
 import explorer
+from explorer.analysis.robust.tolerances import draw_samples, study_tolerances
 from explorer.core.errors import EXIT_YIELD_NOT_MET
 from explorer.inputs.study.tolerances import PARAMETERS
 
@@ -274,12 +277,22 @@ def test_large_spool_says_no_design_meets_the_yield_with_its_own_exit_status(tmp
         timeout=600,
     )
     rec = json.loads((out / "recommendation.json").read_text())
-    if rec["meets_min_yield"]:
-        assert r.returncode == 0 and rec["design"]["yield"] >= 0.99
-    else:
-        assert r.returncode == EXIT_YIELD_NOT_MET != 2, r.stderr[-2000:]
-        assert "warning: No design of this study meets the yield of 99.0%" in r.stdout
-        assert rec["worst_tolerance"]["parameter"] in PARAMETERS and rec["binding_constraint"]["constraint"]
+    # under the default tolerances no design of the 8 mm / 280 bar study reaches its 99 % (the
+    # best keeps about 28 %): the run says so, with its own exit status
+    assert rec["meets_min_yield"] is False
+    assert r.returncode == EXIT_YIELD_NOT_MET != 2, r.stderr[-2000:]
+    assert "warning: No design of this study meets the yield of 99.0%" in r.stdout
+    assert rec["worst_tolerance"]["parameter"] in PARAMETERS and rec["binding_constraint"]["constraint"]
+    # the recommended (highest-yield) design's yield recomputed on the same samples one at a time
+    # through the design core: below the target, as the run says
+    study = explorer.load_study(LARGE)
+    tol, st, b = study_tolerances(study), study.stage(), list(study.catalog)
+    s = draw_samples(tol, st, b)
+    best = rec["design"]
+    i = [x.name for x in b].index(best["bender"])
+    A, d, x0 = best["A_r0_mm2"] * 1e-6, best["d_mm"] * 1e-3, best["x0_mm"] * 1e-3
+    ok, _, _ = design_core_samples(st, b, A, d, i, x0, s, tol.q_null_max, tol.fail_safe_factor)
+    assert best["yield"] == pytest.approx(np.mean(ok), abs=1.5 / s.n) and np.mean(ok) < 0.99
     assert "Traceback" not in r.stderr
     html = (out / "report.html").read_text()
     assert html.index("Recommendation") < html.index("Summary")

@@ -3,12 +3,14 @@ distinct candidates, the recommendation, the paper's design as a reference with 
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+from helpers.design_core import design_core_samples
 from helpers.paths import PAPER
 
 import explorer
 from explorer.analysis.robust.selection import design_distance
-from explorer.analysis.robust.tolerances import study_tolerances, yield_arrays
+from explorer.analysis.robust.tolerances import draw_samples, study_tolerances
 from explorer.analysis.survey.study_survey import run_study
 from explorer.inputs.study.tolerances import PARAMETERS
 from explorer.pipeline.robust_stage import robust_stage
@@ -36,19 +38,20 @@ def test_confirmed_candidates_are_pairwise_distinct(paper):
 
 
 def test_recommendation_meets_the_yield_or_says_why_not(paper):
+    """The paper's study under the default tolerances: no design meets the 99 % yield (the best
+    keeps about 43 %: the null leakage and the bender's stroke spread); the recommendation says
+    so, names the tolerance and recommends the highest yield."""
     study, sr, rs = paper
     rec = rs.recommendation
     best = rec["design"]
-    if rec["meets_min_yield"]:
-        assert best["yield"] >= study.ranking.yield_target and best["stroke_margin_p05_um"] > 0
-    else:
-        # no design does: it says so, names the tolerance and recommends the highest yield
-        assert "No design of this study meets the yield" in rec["text"]
-        worst = rec["worst_tolerance"]["parameter"]
-        assert worst in PARAMETERS and PARAMETERS[worst][1] in rec["text"]
-        assert best["yield"] == pytest.approx(rs.task_rows["yield"].max())
-        assert best["yield"] <= sr.ranked["yield"].max()
-        assert rec["binding_constraint"]["constraint"] in rec["text"] or "fails most often" in rec["text"]
+    assert rec["meets_min_yield"] is False and best["yield"] < study.ranking.yield_target
+    # no design does: it says so, names the tolerance and recommends the highest yield
+    assert "No design of this study meets the yield" in rec["text"]
+    worst = rec["worst_tolerance"]["parameter"]
+    assert worst in PARAMETERS and PARAMETERS[worst][1] in rec["text"]
+    assert best["yield"] == pytest.approx(rs.task_rows["yield"].max())
+    assert best["yield"] <= sr.ranked["yield"].max()
+    assert rec["binding_constraint"]["constraint"] in rec["text"] or "fails most often" in rec["text"]
 
 
 def test_the_papers_design_is_a_reference_with_its_own_yield(paper):
@@ -58,9 +61,17 @@ def test_the_papers_design_is_a_reference_with_its_own_yield(paper):
     r = refs[0]
     assert r["bender"] == "CMBR08" and r["A_r0_mm2"] == pytest.approx(0.1) and r["d_mm"] == pytest.approx(1.0)
     assert r["x0_mm"] == pytest.approx(0.05793, abs=5e-6)  # Table 3's fail-safe x0
+    # its yield recomputed on the same samples one at a time through the design core
+    # (evaluate_arrays, whose null leakage solves the floating valve's balance by bisection), not
+    # by the compiled kernel that made it
     tol = study_tolerances(study)
     b = list(study.catalog)
     i = [x.name for x in b].index("CMBR08")
-    own = yield_arrays(study.stage(), b, [1e-7], [1e-3], [i], [r["x0_mm"] * 1e-3], tol, fail_safe=True)
-    assert r["yield"] == pytest.approx(float(own["yield"][0]))
+    st = study.stage()
+    s = draw_samples(tol, st, b)
+    ok, _, _ = design_core_samples(
+        st, b, 1e-7, 1e-3, i, r["x0_mm"] * 1e-3, s, tol.q_null_max, tol.fail_safe_factor
+    )
+    assert r["yield"] == pytest.approx(np.mean(ok), abs=1.5 / s.n)  # one sample at a bisection tie
+    assert 0 < np.mean(ok) < 1  # samples on both sides: the check can tell
     assert "Reference design paper" in rs.recommendation["text"]
