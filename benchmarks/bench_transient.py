@@ -4,7 +4,7 @@ with a plain Python/numpy right-hand side of the same model, same run.
 
 Accuracy of each run: largest |X - X_ref| and |p_r - p_r,ref| over the run and the largest
 relative change of the step metrics against a tight-tolerance reference (RODAS at
-rtol 1e-9, itself checked against scipy's Radau in tests/test_transient_numerics.py).
+rtol 1e-9, itself checked against scipy's Radau in tests/physics/transient/test_solver_numerics.py).
 
     python benchmarks/bench_transient.py [--repeats 20] [--skip-python]
 

@@ -136,7 +136,10 @@ def test_a_set_point_never_reached_on_any_repeat_is_infeasible_whatever_the_last
 
 
 def test_small_d_cmbr07_tuning_reaches_every_set_point_on_every_repeat_or_says_so(paper):
-    # the optimiser's design of the paper study (7 mm spool, fail-safe x0)
+    """The optimiser's design of the paper study (7 mm spool, fail-safe x0): the tuned gains reach
+    every set point on every repeat (the tuner's runs, and fresh simulations of the study's steps),
+    yet the design cannot meet every default requirement (it ripples on its holds): the tuner says
+    so, and each requirement it names fails again on the fresh simulations."""
     design = {"A_r0": "0.1137 mm^2", "d": "0.4506 mm", "bender": "CMBR07"}
     table = explorer.tune(paper, design)
     res = table.attrs["result"]
@@ -147,11 +150,15 @@ def test_small_d_cmbr07_tuning_reaches_every_set_point_on_every_repeat_or_says_s
         for sfx in ("", "_first", "_worst")
         if not math.isfinite(m.get("rise_time_ms" + sfx, math.nan))
     ]
-    if res.feasible:
-        assert not unreached and not res.missed
-    for lab, sfx in unreached:
-        if sfx != "_worst":
-            assert any(s.startswith(f"rise_time_ms{sfx}_at_{lab} = NaN") for s in res.missed), res.missed
+    assert unreached == []
+    system = table.attrs["system"]
+    for label, test in step_tests(bench_tests(resolve_tests(paper))):
+        m = simulate(system, test).metrics
+        assert all(math.isfinite(m["rise_time_ms" + sfx]) for sfx in ("", "_first", "_worst")), (label, m)
+    assert res.feasible is False and res.missed
+    verdicts, _ = _step_verdicts(paper, system)
+    for item in res.missed:
+        assert verdicts[item.split(" = ")[0]] != "met", (item, verdicts)
 
 
 def test_large_spool_tuning_reaches_every_set_point_where_the_fixed_gains_do_not(large):

@@ -73,7 +73,7 @@ _REQ_UNITS = {
 }
 
 #: default of ``seated_at_null``: off, so that the optimiser keeps the sweep's constraint set
-#: (31)-(34) and returns the sweep's best over the same lists (tests/test_selection.py); a
+#: (31)-(34) and returns the sweep's best over the same lists (tests/analysis/test_optimiser.py); a
 #: floating optimum is reported (x_null_um, q_null_lpm and a warning in optimum.json)
 SEATED_AT_NULL_DEFAULT = False
 

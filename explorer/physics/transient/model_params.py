@@ -254,7 +254,7 @@ class Solver:
         "",
         "rtol",
         "relative tolerance of the local error; 1e-4 with atol 1e-5 moves no metric of the paper's "
-        "steps by more than 0.2 % against a 1e-9 reference (tests/test_transient_numerics.py)",
+        "steps by more than 0.2 % against a 1e-9 reference (tests/physics/transient/test_solver_numerics.py)",
     )
     atol: float = quantity(
         1e-5,
