@@ -196,7 +196,8 @@ def test_simulate_and_compare_say_which_gains_they_used(tmp_path, capsys):
     assert rows[0]["controller"]["source"] == "fixed" and "explorer.tune" in rows[0]["controller_note"]
     # the paper's own study fixes its gains: no note
     out = cli_json(
-        capsys, ["simulate", PAPER, "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08", "--step", "1", "--json"]
+        capsys,
+        ["simulate", str(PAPER), "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08", "--step", "1", "--json"],
     )
     assert out["controller"]["source"] == "fixed" and out["controller_note"] is None
 
