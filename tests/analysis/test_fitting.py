@@ -71,6 +71,7 @@ def filter_fit(system):
     return res, truth
 
 
+@pytest.mark.slow
 def test_recovers_the_derivative_filter_within_its_interval(filter_fit):
     res, truth = filter_fit
     row = res.parameters.set_index("parameter").loc["filter_coefficient"]
@@ -81,12 +82,14 @@ def test_recovers_the_derivative_filter_within_its_interval(filter_fit):
     assert res.chi2_fit <= res.chi2_nominal
 
 
+@pytest.mark.slow
 def test_every_reported_interval_holds_the_truth(filter_fit):
     res, truth = filter_fit
     for _, row in res.parameters.iterrows():
         assert row["low_95"] <= truth[row["parameter"]] <= row["high_95"], row["statement"]
 
 
+@pytest.mark.slow
 def test_holdout_prediction_in_summary_and_html(filter_fit):
     res, _ = filter_fit
     lines = res.summary_lines()

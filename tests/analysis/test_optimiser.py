@@ -49,6 +49,7 @@ def _sweep_best(study, n, qvr_max=None):
     return float(sm.max()) * UM
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rule", ["fail-safe", "minimum"])
 def test_optimum_never_worse_than_dense_sweep_and_sweep_converges(study, rule):
     st = study.replace(design_space=dataclasses.replace(study.design_space, x0=rule))
@@ -72,6 +73,7 @@ def test_optimum_never_worse_than_dense_sweep_and_sweep_converges(study, rule):
     assert gaps[-1] < (1e-3 if rule == "fail-safe" else 0.05), gaps
 
 
+@pytest.mark.slow
 def test_paper_optimum_locked_and_closed_form(study, default_result):
     o = default_result.optimum
     # locked values (the code's own, 1e-6 relative) so that an unintended change shows
@@ -93,6 +95,7 @@ def test_paper_optimum_locked_and_closed_form(study, default_result):
     assert o["stroke_margin_um"] == pytest.approx(sm_star, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_every_returned_design_passes_the_design_core(study):
     for obj in OBJECTIVES:
         res = optimise(study, objective=obj, points=12)
@@ -107,6 +110,7 @@ def test_every_returned_design_passes_the_design_core(study):
             assert rec["feasible"], (obj, r.bender, r.A_r0_mm2, rec["violated"])
 
 
+@pytest.mark.slow
 def test_pareto_columns_and_front(default_result):
     p = default_result.pareto
     for c in (
@@ -149,6 +153,7 @@ def test_qvr_requirement_bisection_exact(study):
     assert o["sensitivities"]["per_lpm_qvr_max"] > 0
 
 
+@pytest.mark.slow
 def test_duals_are_sensitivities(study):
     # force-margin objective: (31) binds, x0 = L_max − s − h/d, so one more µm of free stroke buys
     # exactly k_rb·1 µm of force margin: the dual, the finite difference and the physics agree

@@ -66,6 +66,7 @@ def test_default_optimum_floats_and_says_so(study):
     assert (rows["x_null_um"] > 0).any()  # the default front floats somewhere
 
 
+@pytest.mark.slow
 def test_seated_optimum_is_seated_on_the_exact_bound(study, seated):
     o = seated.optimum
     assert seated.feasible and o["seated_at_null"] is True and "seated" in o["active"].split(";")
@@ -111,6 +112,7 @@ def _seated_sweep(study, benders, A, d, x0_of, q_max):
     return best
 
 
+@pytest.mark.slow
 def test_seated_optimum_never_worse_than_dense_sweep_of_seated_designs(study, seated):
     """Against a dense 3-D sweep (A_r0, d, x0) of the designs the design core calls seated at null:
     globally over every bender (36 × 121 × 401 points each: 0.85 µm below the optimum), then a
@@ -132,6 +134,7 @@ def test_seated_optimum_never_worse_than_dense_sweep_of_seated_designs(study, se
     assert o["stroke_margin_um"] - box[0] < 1e-3, (box, o["stroke_margin_um"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("objective", list(OBJECTIVES))
 def test_every_objective_seated_and_feasible(study, objective):
     res = optimise(study, objective=objective, requirements=SEATED, points=6)
@@ -141,6 +144,7 @@ def test_every_objective_seated_and_feasible(study, objective):
     assert bool(e["feasible"]) and float(e["x_null"]) == 0.0, objective
 
 
+@pytest.mark.slow
 def test_paper_optimum_moves(study, seated):
     """Where the optimum goes (the note's numbers, locked loosely): CMBR07 at d = 0.45 mm floats;
     seated it is CMBR08 at a larger nozzle, A_r0 still on the qvr_max bound."""

@@ -12,6 +12,7 @@ import pytest
 from helpers.paths import PAPER
 
 
+@pytest.mark.slow
 def test_cli_writes_the_contract_files(tmp_path):
     out = tmp_path / "ds"
     cmd = [

@@ -34,6 +34,7 @@ def test_cli_maps_writes_self_contained_page(tmp_path):
     assert "<script src=" not in page and page.count('class="explorer-figure"') == 7
 
 
+@pytest.mark.slow
 @pytest.mark.browser  # headless Chromium
 def test_cli_maps_png_export(tmp_path):
     """Static PNGs through kaleido (a test extra; it drives the Chromium the browser tests use)."""

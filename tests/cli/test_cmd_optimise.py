@@ -13,6 +13,7 @@ from explorer import cli
 from explorer.inputs.study import load_study
 
 
+@pytest.mark.slow
 def test_cli_writes_outputs_and_json(tmp_path, capsys):
     rc = cli.main(["optimise", str(PAPER), "--out", str(tmp_path), "--json"])
     assert rc == 0
@@ -31,6 +32,7 @@ def test_cli_writes_outputs_and_json(tmp_path, capsys):
     assert rc == 2 and "not found" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cli_optimum_json_and_pareto_carry_the_null_state(tmp_path, capsys):
     rc = cli.main(["optimise", str(PAPER), "--out", str(tmp_path)])
     assert rc == 0

@@ -22,6 +22,7 @@ from explorer.core.errors import EXIT_YIELD_NOT_MET
 from explorer.inputs.study.tolerances import PARAMETERS
 
 
+@pytest.mark.slow
 def test_cli_run_writes_outputs(tmp_path):
     out = tmp_path / "out"
     r = run_cli("run", PAPER, "--out", out)
@@ -55,6 +56,7 @@ def test_cli_run_writes_outputs(tmp_path):
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
+@pytest.mark.slow
 def test_cli_bad_study_writes_nothing(tmp_path):
     bad = write(tmp_path, '[main_stage]\nspool_diameter = "7 bar"\n')
     out = tmp_path / "out"
@@ -106,6 +108,7 @@ def test_no_feasible_design_has_its_own_exit_status_and_says_why(impossible, tmp
     assert main(["optimise", str(impossible), "--out", str(tmp_path / "opt")]) == EXIT_NO_FEASIBLE_DESIGN
 
 
+@pytest.mark.slow
 def test_run_summary_is_at_most_120_characters_wide(tmp_path, capsys):
     import re
 
@@ -177,6 +180,7 @@ def test_run_out_paths(tmp_path, make, fragment, one_step_study_file):
     one_line_user_error(res, "--out", fragment)
 
 
+@pytest.mark.slow
 def test_run_out_read_only(tmp_path, one_step_study_file):
     """Defect 8: a read-only ``--out`` was a PermissionError traceback (as root, permission bits
     do not bind: the directory is then a read-only mount point if unshare is available)."""
@@ -207,6 +211,7 @@ def test_run_out_read_only(tmp_path, one_step_study_file):
         os.chmod(ro, 0o755)
 
 
+@pytest.mark.slow
 def test_run_answers_when_no_A_r0_operates(tmp_path):
     """Defect 4 through ``explorer run`` (it hung the same way as the optimiser): the paper's
     study with ``damping = "10000 N*s/m"`` ends with exit status 4 and the diagnosis."""
@@ -242,6 +247,7 @@ def test_cli_scheduler_needs_dask(tmp_path):
     assert r.returncode == 2 and "needs --backend dask" in r.stderr and not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_cli_reports_failures_in_exit_status(tmp_path, small_study_text):
     p = tmp_path / "small.toml"
     p.write_text(small_study_text + "[solver]\nmax_steps = 20\n")

@@ -9,7 +9,8 @@ from helpers.paths import PAPER
     "args, fragment",
     [
         (("evaluate", PAPER, "--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR06"), "unknown bender 'CMBR06'"),
-        (("run", "no/such/study.toml"), "not found"),
+        # `run` imports the pipeline before it reads the study: seconds of start-up
+        pytest.param(("run", "no/such/study.toml"), "not found", marks=pytest.mark.slow),
         (("catalog", "--catalog", "no/such.csv"), "not found"),
     ],
 )

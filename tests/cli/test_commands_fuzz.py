@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import tempfile
 
+import pytest
 from helpers.fuzzing import PAPER, check_cli, cli_args
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 
+@pytest.mark.slow
 @settings(
     max_examples=40,
     deadline=None,

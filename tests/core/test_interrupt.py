@@ -10,6 +10,7 @@ import sys
 import pytest
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["serial", "loky"])
 def test_ctrl_c_during_simulations_stops_the_run(tmp_path, backend, one_step_study_file):
     """Ctrl-C while simulations run stops ``explorer run`` within seconds, exit status 130 and one

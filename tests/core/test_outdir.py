@@ -9,6 +9,7 @@ import pytest
 from helpers.cli import one_line_user_error, run_explorer
 
 
+@pytest.mark.slow
 def test_second_run_into_a_locked_directory(tmp_path, one_step_study_file):
     """Defect 10: a second run into a directory another run holds stops at once with one line
     naming the holder (user-error status), and deletes none of its files."""

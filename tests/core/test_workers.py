@@ -37,6 +37,7 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")  # a zombie has exited (its reaper may be slow)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
 def test_workers_die_with_a_killed_run(tmp_path, one_step_study_file):
     """Defect 11: after kill -9 of ``explorer run`` with a real loky pool (min_parallel = 0),

@@ -8,6 +8,7 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
+import pytest
 from helpers.fuzzing import check_cli, check_load, mutated_study
 from hypothesis import HealthCheck, given, settings
 
@@ -22,6 +23,7 @@ CI = settings(
 )
 
 
+@pytest.mark.slow
 @CI
 @given(text=mutated_study())
 def test_mutated_study_files_load_or_give_one_line(text):

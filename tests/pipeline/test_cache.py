@@ -9,10 +9,12 @@ import sys
 import time
 
 import pandas as pd
+import pytest
 
 from explorer.pipeline import run_pipeline
 
 
+@pytest.mark.slow
 def test_rerun_recomputes_nothing(tmp_path, small_study):
     study = small_study()
     first = run_pipeline(study, tmp_path / "out", backend="serial", report=False)
@@ -25,6 +27,7 @@ def test_rerun_recomputes_nothing(tmp_path, small_study):
     assert run_pipeline(changed, tmp_path / "out", backend="serial", report=False).computed == 4
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_without_redoing_work(tmp_path, small_study_text):
     p = tmp_path / "small.toml"
     p.write_text(small_study_text.replace("top_k = 2", "top_k = 4"))

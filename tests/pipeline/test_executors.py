@@ -16,6 +16,7 @@ def test_failed_simulation_marks_its_row(tmp_path, small_study):
     assert c["failures"].str.len().gt(0).all()
 
 
+@pytest.mark.slow
 def test_same_results_serial_loky_dask(tmp_path, small_study):
     study = small_study()
     sr = explorer.run_study(study)

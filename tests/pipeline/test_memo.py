@@ -25,6 +25,7 @@ def _small_paper(study):
     )
 
 
+@pytest.mark.slow
 def test_rerun_with_nothing_changed_reads_the_optimiser_and_the_report_back(tmp_path, monkeypatch):
     """A rerun computes neither the optimiser's result nor the report again (the report on disk is
     kept, byte for byte); a changed study recomputes both. (The time a rerun takes is measured in
@@ -67,6 +68,7 @@ def test_rerun_with_nothing_changed_reads_the_optimiser_and_the_report_back(tmp_
     assert calls["report"] == 3
 
 
+@pytest.mark.slow
 def test_optimiser_memo_ignores_top_k(tmp_path, monkeypatch):
     """The optimiser does not read [ranking] top_k: a change of top_k alone reads its result back."""
     import explorer.pipeline.run as run_mod

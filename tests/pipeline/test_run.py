@@ -2,11 +2,13 @@
 pool run with early bands equal to the serial run."""
 
 import pandas as pd
+import pytest
 
 import explorer
 from explorer.pipeline import run_pipeline
 
 
+@pytest.mark.slow
 def test_the_optimum_is_confirmed_too(tmp_path, small_study):
     study = small_study('[optimise]\npoints = 5\n[optimise.requirements]\nqvr_max = "1.2 L/min"\n')
     res = run_pipeline(study, tmp_path / "out", backend="serial", report=False)

@@ -26,6 +26,7 @@ def page(tmp_path_factory, coarse_datasheet_study):
     return out, pages[0]
 
 
+@pytest.mark.slow
 @pytest.mark.browser  # headless Chromium
 def test_recommended_designs_datasheet_opens_offline_and_draws_every_plot(chromium, page, shots):  # noqa: F811
     out, html = page

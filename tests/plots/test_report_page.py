@@ -56,6 +56,7 @@ def test_report_is_one_self_contained_page(tmp_path, result):
     assert f"<td>{s['feasible']}</td>" in text
 
 
+@pytest.mark.slow
 def test_report_rewrites_atomically_and_rejects_non_figures(tmp_path, result):
     path = report.write_report(tmp_path, result)
     first = path.stat().st_ino
@@ -81,6 +82,7 @@ def test_png_export_needs_kaleido(tmp_path, monkeypatch, study):
         report.write_pngs({"flow force": fig}, tmp_path)
 
 
+@pytest.mark.slow
 @pytest.mark.browser  # headless Chromium
 def test_png_export_with_kaleido(tmp_path, study):
     pytest.importorskip("kaleido", reason="kaleido is optional: pip install kaleido")

@@ -36,6 +36,7 @@ def pages(tmp_path_factory):
     return {"study": study, "result": result, "report": report, "maps": maps[0], "dir": out}
 
 
+@pytest.mark.slow
 @pytest.mark.browser  # headless Chromium
 def test_report_opens_without_errors_and_draws_every_plot(chromium, pages, shots):
     rep = probe_page(chromium, pages["report"], pages["dir"])
@@ -45,6 +46,7 @@ def test_report_opens_without_errors_and_draws_every_plot(chromium, pages, shots
     assert shot.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.browser  # headless Chromium
 def test_maps_page_draws_and_feasibility_dropdown_switches_views(chromium, pages, shots):
     rep = probe_page(chromium, pages["maps"], pages["dir"])
