@@ -56,6 +56,9 @@ phase_lag_deg_at_50Hz = "<= 1"
 mode = "fixed"
 [unknowns]
 enabled = false
+# the top_k designs confirmed once: the closed loop has its own tests (tests/pipeline/test_stages_search.py)
+[search]
+enabled = false
 """
 
 #: the best design of two benders on a small grid confirmed by one step of half the stroke: a
@@ -73,6 +76,8 @@ top_k = 1
 steps = ["50 %"]
 sines = []
 step_repeats = 1
+[search]
+enabled = false
 [requirements]
 """
 
