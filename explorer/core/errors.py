@@ -16,7 +16,7 @@ __all__ = [
     "EXIT_YIELD_NOT_MET",
 ]
 
-# Exit statuses of the command line (documented in the README, "Exit statuses"); every command
+# Exit statuses of the command line (documented in docs/running.md, "Exit statuses"); every command
 # returns one of these, never a bare number.
 #: the command did what was asked
 EXIT_OK = 0

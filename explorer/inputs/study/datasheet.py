@@ -71,7 +71,7 @@ class DatasheetSpec:
     explicit grid instead; refine: points added inside each -3 dB / -90 deg bracket; cycles,
     settling_cycles: of each sine point; steps_pct, step_repeats: the step family;
     sweep_time_s: one flow-curve sweep from -X_max to +X_max (2 s: 1 mm/s for a 1 mm stroke,
-    slow enough that the loop changes little with a slower sweep, see the README);
+    slow enough that the loop changes little with a slower sweep, see docs/datasheet.md);
     leakage_positions_pct: held positions of the leakage curve; supply_factors: the supply
     pressures of the sensitivity, multiples of the study's; sensitivity_amplitude_pct and
     fit_amplitude_pct: the response of the sensitivity's -90 deg frequency and of the
