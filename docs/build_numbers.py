@@ -328,6 +328,48 @@ def tuning_numbers() -> dict:
     }
 
 
+# --- the best yields of two studies under their tolerances --------------------------------------
+
+#: (name, study file, [tolerances] overrides) of the robust.md table
+_YIELD_CASES = (
+    ("yield_paper", "paper.toml", {}),
+    ("yield_paper_no_null", "paper.toml", {"q_null_max": False}),
+    (
+        "yield_paper_no_null_5pct",
+        "paper.toml",
+        {
+            "q_null_max": False,
+            "L_max": {"rel_sd": 0.05},
+            "F_b_max": {"rel_sd": 0.05},
+            "k_rb": {"rel_sd": 0.05},
+        },
+    ),
+    ("yield_large", "large_spool.toml", {}),
+    ("yield_large_no_null", "large_spool.toml", {"q_null_max": False}),
+)
+
+
+def yield_numbers() -> dict:
+    """The best yield over every feasible design of the paper study and of studies/large_spool.toml,
+    with the default tolerances and with the null-leakage check or the bender spreads changed."""
+    sys.path.insert(0, str(ROOT))
+    import explorer
+
+    out = {}
+    for name, file, tolerances in _YIELD_CASES:
+        study = explorer.load_study(ROOT / "studies" / file)
+        if tolerances:
+            study = study.replace(tolerances=tolerances)
+        ranked = explorer.run_study(study).ranked
+        y = explorer.yield_(study, ranked, attribution=False)
+        out[name] = (
+            f"{float(y['yield'].max()):.2f}"
+            if float(y["yield"].max()) < 0.995
+            else f"{float(y['yield'].max()):.3f}"
+        )
+    return out
+
+
 # --- the pipeline benchmark -------------------------------------------------------------------
 
 
@@ -433,6 +475,7 @@ GROUPS = {
             "tune_wall_s",
         ),
     ),
+    "yield": (yield_numbers, tuple(name for name, _, _ in _YIELD_CASES)),
     "bench": (
         bench_numbers,
         (
@@ -490,6 +533,7 @@ def main(argv=None) -> int:
             if set(values) != set(names):
                 raise SystemExit(f"group {g}: made {sorted(values)}, declares {sorted(names)}")
             stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+            store = load_store()  # as it is now: another group may have been measured meanwhile
             for k, v in values.items():
                 store[k] = {"value": v, "group": g, "measured": stamp, "cpus": os.cpu_count()}
             STORE.write_text(json.dumps(store, indent=1, sort_keys=True, ensure_ascii=False) + "\n")

@@ -161,6 +161,19 @@ if _PY_SLOW:  # only where a file has a slow Python block (pytest would report a
         assert _run_python_blocks(name, scratch, monkeypatch, with_slow=True) >= 1
 
 
+@pytest.mark.parametrize("name, block", _params("toml"))
+def test_toml_block_is_a_valid_study_fragment(name, block):
+    """A study-file example loads: its sections over the paper study, checked as a file is."""
+    import tomllib
+
+    from explorer.inputs.study import study_from_dict
+
+    fragment = tomllib.loads(block["code"])
+    study = tomllib.loads((ROOT / "studies" / "paper.toml").read_text(encoding="utf-8"))
+    study.update(fragment)
+    study_from_dict(study)
+
+
 def test_docs_state_the_true_defaults():
     """The defaults the study-file summary (docs/studies.md) states are the code's."""
     import explorer
@@ -269,3 +282,19 @@ def test_model_account_holds_what_the_code_cites():
     for c in cited:
         head = " ".join(c.split())
         assert head in " ".join(text.split()), f"docs/model.md lacks {c!r}"
+    # the statements the code and the tests cite docs/model.md for, without a section name
+    for statement in (
+        "only make sense with the error in mm",  # explorer/physics/transient/model_params.py
+        "a few hundredths of a L/min at null, per valve",
+        "come close to the simplified model's x_max and v_max",
+        "Table 3 follows only from the unrounded A_s",
+        "not Table 3's 0.05793 mm",
+        "near 0.175 mm² (the paper says 0.15)",
+        "reach zero near 0.062–0.064 mm²",
+        "above about 1.54 mm",
+        "about 1.15",
+        "CMBR03 has too little stroke for every d and A_r0",
+        "there is no real operating point",
+        "Q_max, eq (5) [L/min] | 65.8",
+    ):
+        assert statement in " ".join(text.split()), f"docs/model.md lacks {statement!r}"
