@@ -282,7 +282,7 @@ def datasheet_numbers() -> dict:
         except ValueError:
             pass
         lines.append(f"| {r['figure']} | {v} | {r['unit']} | {ref} |")
-    factors = " / ".join(g3(r["supply_factor"], 2) for r in supply)
+    factors = " / ".join(f"{float(r['supply_factor']):g}" for r in supply)
 
     def col(key, digits=2):
         return " / ".join(g3(r[key], digits) for r in supply)

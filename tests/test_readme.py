@@ -144,11 +144,15 @@ def _run_python_blocks(name, scratch, monkeypatch, *, with_slow):
     return ran
 
 
-_PY = [n for n, bl in BLOCKS.items() if any(b["lang"] == "python" and not b["skip"] for b in bl)]
+_PY = [
+    n
+    for n, bl in BLOCKS.items()
+    if any(b["lang"] == "python" and not b["skip"] and not b["slow"] for b in bl)
+]
 _PY_SLOW = [n for n, bl in BLOCKS.items() if any(b["lang"] == "python" and b["slow"] for b in bl)]
 
 
-@pytest.mark.parametrize("name", [n for n in _PY if n not in _PY_SLOW])
+@pytest.mark.parametrize("name", _PY)
 def test_python_blocks_run_in_order(name, scratch, monkeypatch):
     assert _run_python_blocks(name, scratch, monkeypatch, with_slow=False) >= 1
 
