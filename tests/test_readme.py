@@ -218,15 +218,46 @@ def test_the_readme_is_a_front_door():
 _LINK = re.compile(r"\]\(([^)\s#]+)(#[^)\s]*)?\)")
 
 
+_LINK_ANCHOR = re.compile(r"\]\(([^)\s#]*)#([^)\s]+)\)")
+
+
+def anchors(text: str) -> set[str]:
+    """The anchors GitHub gives the headings of a markdown text (outside fenced blocks)."""
+    out, fenced = set(), False
+    for line in text.splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        elif not fenced and (m := re.match(r"^#{1,6}\s+(.*)$", line)):
+            slug = re.sub(r"[^\w\- ]", "", m.group(1).strip().lower()).replace(" ", "-")
+            out.add(slug)
+    return out
+
+
+def test_the_anchors():
+    assert anchors("# The paper study's answer\n```\n# not a heading\n```\n## Metrics: definitions") == {
+        "the-paper-studys-answer",
+        "metrics-definitions",
+    }
+
+
 @pytest.mark.parametrize("path", doc_files(), ids=_rel)
 def test_links_resolve(path):
-    """Every relative link of the README and the docs names a file of the repository."""
+    """Every relative link of the README and the docs names a file of the repository, and a
+    heading of it where it names one."""
+    text = path.read_text(encoding="utf-8")
     missing = [
         target
-        for target, _ in _LINK.findall(path.read_text(encoding="utf-8"))
+        for target, _ in _LINK.findall(text)
         if "://" not in target and not target.startswith("mailto:") and not (path.parent / target).exists()
     ]
     assert not missing, f"{_rel(path)} links to missing files: {missing}"
+    for target, anchor in _LINK_ANCHOR.findall(text):
+        if "://" in target:
+            continue
+        doc = path.parent / target if target else path
+        assert anchor in anchors(doc.read_text(encoding="utf-8")), (
+            f"{_rel(path)}: no heading #{anchor} in {doc.name}"
+        )
 
 
 @pytest.mark.parametrize("path", doc_files(), ids=_rel)
