@@ -6,7 +6,8 @@ A number in the docs is a marked span, invisible when rendered:
 
 (a span may cover several lines: a console transcript or a table). Each NAME belongs to one
 group of :data:`GROUPS`, a function that measures it: a run of the paper study, the paper's
-design through both models, its datasheet, the tuning of one design, the pipeline benchmark.
+design through both models, its datasheet, the tuning of one design, the best yields, the
+default test run, the pipeline benchmark.
 
     python docs/build_numbers.py                  # measure every group, fill every span
     python docs/build_numbers.py paper model      # only these groups (the others keep their value)
@@ -370,6 +371,26 @@ def yield_numbers() -> dict:
     return out
 
 
+# --- the default test run ------------------------------------------------------------------------
+
+
+def tests_numbers() -> dict:
+    """The wall time of the default ``python -m pytest`` (the fast set) and what it ran."""
+    t = time.perf_counter()
+    r = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+    )
+    wall = time.perf_counter() - t
+    m = re.search(r"(\d+) passed", r.stdout)
+    if r.returncode != 0 or not m:
+        raise SystemExit(f"pytest exited {r.returncode}:\n{r.stdout[-3000:]}")
+    return {"pytest_fast_s": secs(wall), "pytest_fast_passed": m.group(1)}
+
+
 # --- the pipeline benchmark -------------------------------------------------------------------
 
 
@@ -476,6 +497,7 @@ GROUPS = {
         ),
     ),
     "yield": (yield_numbers, tuple(name for name, _, _ in _YIELD_CASES)),
+    "tests": (tests_numbers, ("pytest_fast_s", "pytest_fast_passed")),
     "bench": (
         bench_numbers,
         (
