@@ -24,7 +24,7 @@ __all__ = [
 #: that raises one of these is a failed result (its row says why); any other exception is a bug.
 NUMERICAL_FAILURES = (ArithmeticError, ValueError)
 
-# Exit statuses of the command line (documented in the README, "Exit statuses"); every command
+# Exit statuses of the command line (documented in docs/running.md, "Exit statuses"); every command
 # returns one of these, never a bare number.
 #: the command did what was asked
 EXIT_OK = 0
