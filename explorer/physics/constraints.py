@@ -31,7 +31,36 @@ import numpy as np
 from explorer.physics import simplified as sm
 from explorer.physics.params import MainStage, Oil, OperatingPoint, quantity
 
-__all__ = ["Stage", "Constraints", "CONSTRAINTS", "evaluate_arrays", "violated_names", "bits_to_names"]
+__all__ = [
+    "Stage",
+    "Constraints",
+    "CONSTRAINTS",
+    "evaluate_arrays",
+    "violated_names",
+    "bits_to_names",
+    "PINNED_X0_RULES",
+    "X0_RULES",
+    "x0_of_rule",
+    "x0_lower_bound",
+    "x0_seat_force",
+    "x0_free",
+    "X0_SEAT_MARGIN",
+    "DEFAULT_X0_POINTS",
+]
+
+#: the x0 rules that set x0 from (d, bender): eq (34)'s fail-safe value, eq (32)'s minimum
+PINNED_X0_RULES = ("fail-safe", "minimum")
+#: every x0 rule of a study: "free" makes x0 a design variable between :func:`x0_lower_bound`
+#: and the stroke limit L_max - x_max (the sweep's x0 axis, explorer.analysis.survey.grid_sweep)
+X0_RULES = ("free", *PINNED_X0_RULES)
+
+#: the relative margin up to which the free x0 rule raises x0 for the seat (see
+#: :func:`x0_seat_force`): 3 standard deviations of the bender's catalog spread (±20 % as ±2 sd,
+#: explorer.analysis.robust.tolerances reference [3]), so that 99.9 % of the benders keep the valve
+#: seated at null after motion, where a nominal design seated with less margin floats in a part of them
+X0_SEAT_MARGIN = 0.3
+#: x0 values of the free x0 axis per (A_r0, d, bender), lower bound to stroke limit
+DEFAULT_X0_POINTS = 32
 
 #: constraint names in bit order (bit i set = constraint i violated)
 CONSTRAINTS = ("operating_point", "stroke", "force", "meter", "fail_safe")
@@ -54,7 +83,7 @@ class Constraints:
         default=None,
         metadata={
             "doc": "require x0 >= the fail-safe value of eq (34); default: true when the x0 rule is "
-            '"fail-safe", false otherwise'
+            '"fail-safe" or "free" (then the lower bound of x0), false for "minimum" or a range'
         },
     )
     fail_safe_factor: float = quantity(1.2, "", "1.2", "safety factor of eq (34) (allows for hysteresis)")
@@ -212,6 +241,88 @@ class Stage:
             oil.density,
             oil.discharge_coefficient,
         )
+
+
+def x0_lower_bound(stage: Stage, d, F_b_max, k_rb, *, fail_safe: bool):
+    """The smallest admissible x0 [m]: the fail-safe value of eq (34) when the fail-safe
+    constraint is on, else the smallest x0 >= 0 meeting the blocking force (32)."""
+    if fail_safe:
+        return stage.x0_failsafe(d, k_rb)
+    return stage.x0_minimum(d, F_b_max, k_rb)
+
+
+def x0_of_rule(stage: Stage, rule: str, d, F_b_max, k_rb, *, fail_safe: bool):
+    """x0 [m] of a rule at (d, bender), broadcast: "fail-safe" eq (34), "minimum" eq (32), "free"
+    the lower bound of the free x0 (:func:`x0_lower_bound`; the free choice itself depends on
+    A_r0 too and is the sweep's, explorer.analysis.survey.grid_sweep.choose_x0). The one home of
+    the x0 rules: every module that turns a rule into a value calls this."""
+    if rule == "fail-safe":
+        return stage.x0_failsafe(d, k_rb)
+    if rule == "minimum":
+        return stage.x0_minimum(d, F_b_max, k_rb)
+    if rule == "free":
+        return x0_lower_bound(stage, d, F_b_max, k_rb, fail_safe=fail_safe)
+    raise ValueError(f"unknown x0 rule {rule!r}; choose one of {', '.join(X0_RULES)}")
+
+
+def x0_seat_force(stage: Stage, d, F_b_max):
+    """The force [N] the spring k_rb·x0 must exceed for the valve to stay seated at null after
+    motion: the pressure force on the seated nozzle, eq (18)'s F_flow0 = (p_P − p_T)·π d²/4 (the
+    seated null pressure of eqs 11, 14, 16 is p_P to within (π d r / A_r0)², below 0.1 %), plus
+    the hysteresis remnant force K_dv·|n| of eqs (23)-(24) (:meth:`Stage.null_state`)."""
+    return stage.F_flow0(d) + stage.F_remnant(F_b_max)
+
+
+def x0_free(
+    stage: Stage,
+    A_r0,
+    d,
+    L_max,
+    F_b_max,
+    k_rb,
+    *,
+    fail_safe: bool,
+    n: int = DEFAULT_X0_POINTS,
+    seat_margin: float = X0_SEAT_MARGIN,
+):
+    """The free x0 rule [m] for broadcast designs: on the axis x0_k = x0_lo + t_k·max(L_max −
+    x_max − x0_lo, 0), t_k = k/(n − 1), x0_lo = :func:`x0_lower_bound`, the feasible point
+    ((27)-(34) all met) that maximises
+
+        min(s, c, ρ),  s = (L_max − x_max − x0)/L_max,  c = 1 − F_seat/(k_rb·x0),  ρ = seat_margin
+
+    (F_seat :func:`x0_seat_force`), the first such point (the smallest x0) on a tie. s is how far
+    the bender's stroke may fall short (relative) before (31) fails, c how far its stiffness may
+    before the valve floats off its seat at null after motion: more x0 cures the null leakage at
+    the cost of stroke margin; the rule centres x0 between the two and stops raising it once the
+    seat has the margin ρ. The sweep's kernel (explorer.analysis.survey.grid_sweep) computes the
+    same choice for a whole grid.
+
+    Returns (x0 [m], feasible): where no point of the axis is feasible, x0 is x0_lo and
+    ``feasible`` False.
+    """
+    A_r0, d, L, F, K = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (A_r0, d, L_max, F_b_max, k_rb))
+    )
+    _, _, _, h, operating = stage.ar0_quantities(A_r0)
+    lo = np.asarray(x0_lower_bound(stage, d, F, K, fail_safe=fail_safe), dtype=float)
+    t = np.linspace(0.0, 1.0, int(n))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xm = np.where(operating, h / d, np.inf)
+        span = np.maximum(np.where(operating, L - xm - lo, 0.0), 0.0)
+        X = lo[..., None] + t * span[..., None]
+        xm_, L_, F_, K_ = (v[..., None] for v in (xm, L, F, K))
+        F0 = stage.F_flow0(d)[..., None]
+        ok = operating[..., None] & (xm_ + X <= L_) & (F0 <= F_ + K_ * X) & (4.0 * xm_ < d[..., None])
+        if fail_safe:
+            ok &= X >= stage.x0_failsafe(d, K)[..., None]
+        c = 1.0 - x0_seat_force(stage, d, F)[..., None] / (K_ * X)
+        score = np.minimum(np.minimum((L_ - xm_ - X) / L_, c), seat_margin)
+    score = np.where(ok, score, -np.inf)
+    k = np.argmax(score, axis=-1)
+    feasible = ok.any(axis=-1)
+    x0 = np.take_along_axis(X, k[..., None], axis=-1)[..., 0]
+    return np.where(feasible, x0, lo), feasible
 
 
 def evaluate_arrays(stage: Stage, A_r0, d, L_max, F_b_max, k_rb, x0, *, fail_safe=False) -> dict:

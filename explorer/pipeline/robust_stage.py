@@ -46,14 +46,7 @@ def reference_rows(study):
     for r in refs:
         b = study.catalog[r.bender]
         bs.append(b)
-        if r.x0 == "fail-safe":
-            x0.append(float(stage.x0_failsafe(r.d, b.k_rb)))
-        elif r.x0 == "minimum":
-            x0.append(float(stage.x0_minimum(r.d, b.F_b_max, b.k_rb)))
-        elif r.x0 is None:
-            x0.append(resolve_x0(study, r.d, b))
-        else:
-            x0.append(float(r.x0))
+        x0.append(resolve_x0(study, r.d, b, r.x0, A_r0=r.A_r0))
     t = design_table(stage, [r.A_r0 for r in refs], [r.d for r in refs], bs, x0, fail_safe=study.fail_safe)
     t.insert(0, "pareto_rank", np.nan)
     t.insert(0, "rank", -np.arange(1, len(refs) + 1))

@@ -34,7 +34,7 @@ import numpy as np
 import plotly.graph_objects as go
 
 from explorer.core.units import DISPLAY_FACTOR, to_display
-from explorer.physics.constraints import BIT, CONSTRAINTS, evaluate_arrays
+from explorer.physics.constraints import BIT, CONSTRAINTS, evaluate_arrays, x0_of_rule
 from explorer.plots._style import base_layout, bender_colors, hover_line, typed_array, unit
 
 __all__ = [
@@ -175,6 +175,8 @@ def x_max_map(study, *, d=None, A_r0=None, x0_rule: str | None = None) -> go.Fig
     A = _curve_A_r0(study, A_r0)
     D = default_d_values(study) if d is None else np.atleast_1d(np.asarray(d, dtype=float))
     rule = x0_rule or study.design_space.x0_rule or "fail-safe"
+    if rule == "free":  # a free x0 is at least its lower bound: the limit of the most stroke left
+        rule = "fail-safe" if study.fail_safe else "minimum"
     out = _model(stage, A[None, :], D[:, None])
     xa = to_display("A_r0", A)
     fig = go.Figure()
@@ -439,11 +441,7 @@ def _subsample(values: np.ndarray, n: int) -> np.ndarray:
 
 
 def _x0_of_rule(stage, rule, d, bender) -> np.ndarray:
-    if rule == "fail-safe":
-        return stage.x0_failsafe(d, bender.k_rb)
-    if rule == "minimum":
-        return stage.x0_minimum(d, bender.F_b_max, bender.k_rb)
-    raise ValueError(f"unknown x0 rule {rule!r}; choose one of {', '.join(X0_RULES)}")
+    return x0_of_rule(stage, rule, d, bender.F_b_max, bender.k_rb, fail_safe=rule == "fail-safe")
 
 
 def _fail_safe_for_rule(study, rule) -> bool:

@@ -15,10 +15,18 @@ import numpy as np
 from explorer.core.errors import StudyError
 from explorer.core.units import DISPLAY_FACTOR, parse_quantity
 from explorer.inputs.study import Study
-from explorer.physics.constraints import BIT, Stage, evaluate_arrays, violated_names
+from explorer.physics.constraints import (
+    BIT,
+    PINNED_X0_RULES,
+    Stage,
+    evaluate_arrays,
+    violated_names,
+    x0_free,
+    x0_of_rule,
+)
 from explorer.physics.params import Bender
 
-__all__ = ["Design", "evaluate", "make_design", "resolve_x0", "design_columns", "design_record"]
+__all__ = ["Design", "evaluate", "make_design", "resolve_x0", "study_x0", "design_columns", "design_record"]
 
 
 @dataclass(frozen=True)
@@ -64,20 +72,50 @@ def _si(value, unit: str, name: str, *, positive: bool = True) -> float:
     return v
 
 
-def resolve_x0(study: Study, d: float, bender: Bender, x0=None) -> float:
+def study_x0(study: Study, A_r0, d, benders, rule: str | None = None) -> np.ndarray:
+    """x0 [m] of designs (broadcast A_r0 [m^2] and d [m], a sequence of benders) under ``rule``
+    (default the study's x0 rule): "fail-safe" eq (34), "minimum" eq (32), "free" the free x0
+    rule (:func:`explorer.physics.constraints.x0_free`, the sweep's choice, on the study's
+    ``x0_points`` axis; its lower bound where no x0 is feasible); a range of values: the fail-safe
+    value when the fail-safe constraint is on, else the range's smallest value. The one place a
+    study's x0 rule becomes a value."""
+    benders = list(benders)
+    A = np.atleast_1d(np.asarray(A_r0, dtype=float))
+    D = np.atleast_1d(np.asarray(d, dtype=float))
+    n = max(A.size, D.size, len(benders))
+    A, D = np.broadcast_to(A, (n,)), np.broadcast_to(D, (n,))
+    benders = benders * n if len(benders) == 1 else benders
+    F = np.array([b.F_b_max for b in benders], dtype=float)
+    K = np.array([b.k_rb for b in benders], dtype=float)
+    L = np.array([b.L_max for b in benders], dtype=float)
+    stage = study.stage()
+    ds = study.design_space
+    rule = rule or ds.x0_rule
+    if rule == "free":
+        x0, _ = x0_free(stage, A, D, L, F, K, fail_safe=study.fail_safe, n=ds.x0_points)
+        return np.asarray(x0, dtype=float)
+    if rule is None and study.fail_safe:
+        rule = "fail-safe"
+    if rule is None:
+        return np.full(n, float(ds.x0.values().min()))
+    return np.asarray(
+        np.broadcast_to(x0_of_rule(stage, rule, D, F, K, fail_safe=study.fail_safe), (n,)), dtype=float
+    ).copy()
+
+
+def resolve_x0(study: Study, d: float, bender: Bender, x0=None, *, A_r0: float | None = None) -> float:
     """x0 [m]: the value given (a length, or the name of a rule: "fail-safe" eq (34), "minimum"
-    the smallest x0 >= 0 meeting (32)), else the study's x0 rule (a range's smallest value
-    otherwise)."""
-    rule = x0 if x0 in ("fail-safe", "minimum") else None
+    the smallest x0 >= 0 meeting (32), "free" the free x0 rule), else the study's x0 rule
+    (:func:`study_x0`). The free rule needs ``A_r0``; without it, its lower bound."""
+    rule = x0.strip() if isinstance(x0, str) and x0.strip() in ("free", *PINNED_X0_RULES) else None
     if x0 is not None and rule is None:
         return _si(x0, "m", "x0", positive=False)
-    stage = study.stage()
     rule = rule or study.design_space.x0_rule
-    if rule == "minimum":
-        return float(stage.x0_minimum(d, bender.F_b_max, bender.k_rb))
-    if rule == "fail-safe" or rule is None and study.fail_safe:
-        return float(stage.x0_failsafe(d, bender.k_rb))
-    return float(study.design_space.x0.values().min())
+    if rule == "free" and A_r0 is None:
+        return float(
+            x0_of_rule(study.stage(), "free", d, bender.F_b_max, bender.k_rb, fail_safe=study.fail_safe)
+        )
+    return float(study_x0(study, 1.0 if A_r0 is None else A_r0, d, [bender], rule)[0])
 
 
 def make_design(study: Study, *, A_r0, d, bender, x0=None) -> Design:
@@ -85,7 +123,7 @@ def make_design(study: Study, *, A_r0, d, bender, x0=None) -> Design:
     A = _si(A_r0, "m^2", "A_r0")
     D = _si(d, "m", "d")
     b = bender if isinstance(bender, Bender) else study.catalog[bender]
-    return Design(A, D, b, resolve_x0(study, D, b, x0))
+    return Design(A, D, b, resolve_x0(study, D, b, x0, A_r0=A))
 
 
 def design_columns(stage: Stage, A_r0, d, benders, x0, *, fail_safe: bool) -> dict:

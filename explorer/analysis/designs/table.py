@@ -26,10 +26,11 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
-from explorer.analysis.designs.point import _si, design_columns
+from explorer.analysis.designs.point import _si, design_columns, study_x0
 from explorer.core.errors import StudyError
 from explorer.core.units import DISPLAY_FACTOR
 from explorer.inputs.study import Study
+from explorer.physics.constraints import X0_RULES
 from explorer.physics.params import Bender
 
 __all__ = ["evaluate_designs", "parse_design_spec", "designs_frame", "DESIGN_KEYS"]
@@ -170,31 +171,20 @@ def evaluate_designs(study: Study, designs=None, *, A_r0=None, d=None, bender=No
         b if isinstance(b, Bender) else study.catalog[str(b)]
         for b in np.broadcast_to(np.asarray(B, dtype=object), (n,))
     ]
-    x0_si = _x0_si(study, X, X_disp, D_si, benders, n)
+    x0_si = _x0_si(study, X, X_disp, D_si, benders, n, A_si)
     table = pd.DataFrame(design_columns(study.stage(), A_si, D_si, benders, x0_si, fail_safe=study.fail_safe))
     if names is not None:
         table.insert(0, "name", [str(v) for v in names])
     return table
 
 
-def _x0_si(study: Study, X, display: bool, D_si: np.ndarray, benders, n: int) -> np.ndarray:
+def _x0_si(study: Study, X, display: bool, D_si: np.ndarray, benders, n: int, A_si=None) -> np.ndarray:
     """x0 per design [m]: the values given; an entry None / NaN (or no x0 at all) takes the
-    study's x0 rule, ``"fail-safe"`` (eq 34) or ``"minimum"`` (eq 32) that rule, at the design's d
-    and bender."""
-    stage = study.stage()
-    k = np.array([b.k_rb for b in benders])
-    F = np.array([b.F_b_max for b in benders])
-    by_rule = {
-        "fail-safe": np.asarray(stage.x0_failsafe(D_si, k), dtype=float),
-        "minimum": np.asarray(stage.x0_minimum(D_si, F, k), dtype=float),
-    }
-    rule = study.design_space.x0_rule
-    if rule in by_rule:
-        ruled = by_rule[rule]
-    elif rule is None and study.fail_safe:
-        ruled = by_rule["fail-safe"]
-    else:
-        ruled = np.full(n, float(study.design_space.x0.values().min()))
+    study's x0 rule (:func:`explorer.analysis.designs.point.study_x0`), an entry naming a rule
+    ("fail-safe" eq 34, "minimum" eq 32, "free") that rule, at the design's A_r0, d and bender."""
+    A_si = np.ones(n) if A_si is None else A_si
+    ruled = study_x0(study, A_si, D_si, benders)
+    by_rule = {}
     out = ruled.copy()
     if X is None:
         return out
@@ -202,8 +192,11 @@ def _x0_si(study: Study, X, display: bool, D_si: np.ndarray, benders, n: int) ->
     for i, v in enumerate(X):
         if v is None or (not isinstance(v, str) and not np.isfinite(float(v))):
             continue
-        if isinstance(v, str) and v.strip() in by_rule:
-            out[i] = by_rule[v.strip()][i]
+        if isinstance(v, str) and v.strip() in X0_RULES:
+            rule = v.strip()
+            if rule not in by_rule:
+                by_rule[rule] = study_x0(study, A_si, D_si, benders, rule)
+            out[i] = by_rule[rule][i]
         else:
             out[i] = _column_si([v], "x0", 1, display=display)[0]
     return out

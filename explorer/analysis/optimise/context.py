@@ -130,8 +130,10 @@ def make_context(study, objective, reqs, solver, options) -> Ctx:
         benders = [study.catalog[n] for n in reqs.benders]
     else:
         benders = list(study.benders)
-    # one x0 rule for the sweep and the optimiser: with x0 = "fail-safe" the sweep sets x0
-    # to eq (34)'s value whatever [constraints] fail_safe says, so that value bounds x0 here too
+    # one x0 rule for the sweep and the optimiser: x0 is free between its lower bound (eq (34)'s
+    # fail-safe value when the fail-safe constraint is on, else (32)) and the stroke limit, as on
+    # the sweep's free x0 axis (x0 = "free"); with x0 = "fail-safe" the sweep sets x0 to eq (34)'s
+    # value whatever [constraints] fail_safe says, so that value bounds x0 here too
     rule_fs = ds.x0_rule == "fail-safe"
     fail_safe = (study.fail_safe or rule_fs) if reqs.fail_safe is None else reqs.fail_safe
     d_lo = max(ds.d.min, reqs.d_min if reqs.d_min is not None else 0.0)

@@ -67,7 +67,7 @@ def rank_sweep(study: Study, sw: SweepResult):
     qvr = g.qvr_max[a]
     rank = pareto_rank(qvr, -sw.stroke_margin)
     # force margin for the tie-break only
-    x0 = g.x0[k, j, b]
+    x0 = sw.x0
     fm = g.F_b_max[b] + g.k_rb[b] * x0 - g.F_flow0[j]
     order = order_designs(rank, qvr, sw.stroke_margin, fm, g.A_r0[a], g.d[j], x0, b)
     keep = order[: study.ranking.keep]

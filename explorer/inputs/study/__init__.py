@@ -162,10 +162,11 @@ class Study:
 
     @property
     def fail_safe(self) -> bool:
-        """Whether eq (34) is a constraint: the study's choice, else true for the fail-safe x0 rule."""
+        """Whether eq (34) is a constraint: the study's choice, else true for the fail-safe x0 rule
+        and for a free x0 (whose lower bound it then is)."""
         if self.constraints.fail_safe is not None:
             return self.constraints.fail_safe
-        return self.design_space.x0_rule == "fail-safe"
+        return self.design_space.x0_rule in ("fail-safe", "free")
 
     @property
     def roughness(self) -> float:

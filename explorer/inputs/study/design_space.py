@@ -1,7 +1,15 @@
 """Section ``[design_space]``: what the sweep and the optimiser range over.
 
-    A_r0 = {min, max, n, scale}, d = {...}, x0 = "fail-safe" | "minimum" | {min, max, n, scale},
+    A_r0 = {min, max, n, scale}, d = {...},
+    x0 = "free" | "fail-safe" | "minimum" | {min, max, n, scale}, x0_points = 32,
     benders = "all" | [names], catalog = "file.csv"
+
+x0 (the bender's pre-compression) is a design variable by default (``"free"``): the sweep gives
+each (A_r0, d, bender) an axis of ``x0_points`` values from the lower bound (eq (34)'s fail-safe
+value when the fail-safe constraint is on, else eq (32)'s minimum) to the stroke limit
+L_max − x_max, and keeps the x0 of that axis that serves the objective and the yield
+(:mod:`explorer.analysis.survey.grid_sweep`). ``"fail-safe"`` or ``"minimum"`` pins x0 to that
+rule; a range or a list sweeps those values.
 
 A range is ``{min, max, n, scale}`` (unit strings), a list of values, or one value.
 """
@@ -19,6 +27,7 @@ from explorer.core.errors import CatalogError, StudyError
 from explorer.core.units import format_quantity, parse_quantity
 from explorer.inputs.catalog import Catalog, load_catalog
 from explorer.inputs.study._section import ParseContext, Section, check_table, nearest, quantity_schema
+from explorer.physics.constraints import DEFAULT_X0_POINTS, X0_RULES
 
 __all__ = [
     "Range",
@@ -26,12 +35,11 @@ __all__ = [
     "parse_range",
     "parse_design_space",
     "X0_RULES",
+    "DEFAULT_X0_POINTS",
     "MAX_AXIS",
     "MAX_POINTS",
     "SECTION",
 ]
-
-X0_RULES = ("fail-safe", "minimum")
 
 #: grid size limits: the sweep runs about 3e8 points/s on one core, in bounded memory
 MAX_AXIS = 1_000_000
@@ -76,13 +84,26 @@ class DesignSpace:
 
     A_r0: Range = Range(0.05e-6, 0.40e-6, 141)
     d: Range = Range(0.4e-3, 1.6e-3, 121)
-    x0: str | Range = "fail-safe"
+    x0: str | Range = "free"
     benders: tuple[str, ...] | str = "all"
     catalog: str | None = None
+    x0_points: int = DEFAULT_X0_POINTS
 
     @property
     def x0_rule(self) -> str | None:
         return self.x0 if isinstance(self.x0, str) else None
+
+    @property
+    def x0_free(self) -> bool:
+        """Whether x0 is a design variable (the sweep's x0 axis from the lower bound to the stroke limit)."""
+        return self.x0 == "free"
+
+    @property
+    def n_x0(self) -> int:
+        """x0 values per (A_r0, d, bender) on the sweep's grid."""
+        if self.x0_free:
+            return self.x0_points
+        return 1 if isinstance(self.x0, str) else len(self.x0.values())
 
 
 def _parse_range(value, unit: str, here: str, *, positive=True) -> Range:
@@ -132,7 +153,7 @@ def _parse_range(value, unit: str, here: str, *, positive=True) -> Range:
 
 
 def _parse_design_space(table, where: str, base: Path | None) -> tuple[DesignSpace, Catalog]:
-    table = check_table(where, "design_space", table, {"A_r0", "d", "x0", "benders", "catalog"})
+    table = check_table(where, "design_space", table, {"A_r0", "d", "x0", "x0_points", "benders", "catalog"})
     ds = DesignSpace()
     kw: dict[str, Any] = {}
     if "A_r0" in table:
@@ -145,11 +166,23 @@ def _parse_design_space(table, where: str, base: Path | None) -> tuple[DesignSpa
             kw["x0"] = x0.strip()
         elif isinstance(x0, str) and not any(ch.isdigit() for ch in x0):
             raise StudyError(
-                f'{where} [design_space].x0: {x0!r} is not allowed; write "fail-safe", '
+                f'{where} [design_space].x0: {x0!r} is not allowed; write "free", "fail-safe", '
                 f'"minimum" or a range {{min, max, n}}'
             )
         else:
             kw["x0"] = _parse_range(x0, "m", f"{where} [design_space].x0", positive=False)
+    if "x0_points" in table:
+        n = table["x0_points"]
+        if not isinstance(n, int) or isinstance(n, bool) or not 2 <= n <= 4096:
+            raise StudyError(
+                f"{where} [design_space].x0_points: {n!r} must be a whole number from 2 to 4096 "
+                f"(x0 values per design on the free x0 axis)"
+            )
+        if kw.get("x0", ds.x0) != "free":
+            raise StudyError(
+                f'{where} [design_space].x0_points: applies to x0 = "free" only (x0 is {kw.get("x0", ds.x0)!r})'
+            )
+        kw["x0_points"] = n
     catalog_path = None
     if "catalog" in table:
         c = table["catalog"]
@@ -205,6 +238,7 @@ def _dump(ds: DesignSpace, benders=None) -> dict:
         "A_r0": ds.A_r0.to_dict("m^2"),
         "d": ds.d.to_dict("m"),
         "x0": ds.x0 if isinstance(ds.x0, str) else ds.x0.to_dict("m"),
+        **({"x0_points": ds.x0_points} if ds.x0_free else {}),
         "benders": list(benders)
         if benders is not None
         else (ds.benders if isinstance(ds.benders, str) else list(ds.benders)),
@@ -246,6 +280,13 @@ def _schema() -> dict:
             "A_r0": _range_schema("m^2", "fixed-orifice area A_r0"),
             "d": _range_schema("m", "nozzle diameter d"),
             "x0": {"anyOf": [{"enum": list(X0_RULES)}, _range_schema("m", "pre-compression x0")]},
+            "x0_points": {
+                "type": "integer",
+                "minimum": 2,
+                "maximum": 4096,
+                "default": DEFAULT_X0_POINTS,
+                "description": 'x0 values per (A_r0, d, bender) on the free x0 axis (x0 = "free")',
+            },
             "benders": {
                 "anyOf": [
                     {"const": "all"},
@@ -264,7 +305,7 @@ def _schema() -> dict:
 def _check(study, where: str) -> None:
     """The grid is not larger than the sweep handles."""
     ds = study.design_space
-    n_x0 = 1 if isinstance(ds.x0, str) else len(ds.x0.values())
+    n_x0 = ds.n_x0
     points = len(ds.A_r0.values()) * len(ds.d.values()) * n_x0 * len(study.benders)
     if points > MAX_POINTS:
         raise StudyError(
