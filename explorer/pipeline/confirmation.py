@@ -2,6 +2,11 @@
 confirmed design side by side, with its verdict against every requirement in force, and the
 final ranking with the confirmed designs first.
 
+Every repeat counts: a step requirement is checked against the worst repeat of its step test
+(:mod:`explorer.pipeline.checks`); ``requirements.csv`` gives the value checked and the
+``repeat`` it comes from (1 = the virgin step; empty for a sine), and a failure's ``detail``
+names it ("24.1 not <= 10 (repeat 2 of 3)").
+
 Status of a confirmed design (``confirmed_status``): ``pass`` only if every requirement in force
 was evaluated on a finite value and met; ``fail`` if one failed or could not be evaluated (a NaN:
 "rise_time_ms_at_0.3mm: set point never reached"); ``unchecked`` when no requirement is in force;
@@ -27,6 +32,7 @@ VERDICT_COLUMNS = [
     "requirement",
     "metric",
     "test",
+    "repeat",
     "value",
     "bound",
     "verdict",
@@ -168,7 +174,9 @@ def confirm_verdicts(
         )
         for v in _design_verdicts(results, ts, requirements):
             rows.append({"rank": rank, "source": source, "bender": bender, **v})
-    return pd.DataFrame(rows, columns=VERDICT_COLUMNS)
+    out = pd.DataFrame(rows, columns=VERDICT_COLUMNS)
+    out["repeat"] = out["repeat"].astype("Int64")  # a whole number, empty for a sine
+    return out
 
 
 def final_ranking(ranked, confirmed):

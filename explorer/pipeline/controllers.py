@@ -35,8 +35,10 @@ from explorer.analysis.control.tuning import GAINS, TuningSpec, step_tests, tune
 from explorer.core.io import write_csv_atomic, write_text_atomic
 from explorer.core.sources import source_hash
 from explorer.core.workers import loky_kwargs  # every loky pool: workers exit when the run dies
+from explorer.inputs.study.tests import WORST_SUFFIX
 from explorer.physics.transient import StepTest
 from explorer.physics.unknowns import apply_unknowns, nominal_values
+from explorer.pipeline.checks import checked_metric
 from explorer.pipeline.executors import band_one, stoppable_batches
 from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
 
@@ -422,8 +424,10 @@ def add_tuning_columns(confirmed: pd.DataFrame, tuned: dict) -> pd.DataFrame:
 def _band_metric_names(requirements) -> list[str]:
     names = list(BAND_METRICS)
     for r in requirements:
-        if r.metric not in names:
-            names.append(r.metric)
+        # the metric, and the worst repeat's that the requirement is checked against
+        for m in (r.metric, checked_metric(r.metric, {r.metric + WORST_SUFFIX})):
+            if m not in names:
+                names.append(m)
     return names
 
 
@@ -469,7 +473,9 @@ def robust_verdicts(confirmed: pd.DataFrame, bands: dict, requirements, robust: 
         index = {(b.test, b.metric): b for b in br.bands}
         fails = []
         for r in requirements:
-            b = index.get((r.test, r.metric))
+            # every repeat counts: the band of the metric checked (the worst repeat's of a step)
+            reported = {m for t, m in index if t == r.test}
+            b = index.get((r.test, checked_metric(r.metric, reported)))
             if b is None:
                 continue
             values = []

@@ -5,7 +5,8 @@ A length is a quantity (``"0.3 mm"``) or a percentage of the spool stroke ``[mai
 max_stroke`` (``"30 %"``). The defaults are the paper's tests for its stage, relative to the
 stroke so that they fit any valve: steps to 30, 50, 70 and 100 % of X_max and back to 0, each
 repeated three times (the paper's step tests are "repeated over time", its Figure 9; the metrics
-are the last repeat's, the virgin step's are the ``_first`` columns), and sines of amplitude
+are the last repeat's, the virgin step's are the ``_first`` columns, the worst repeat's the
+``_worst`` columns, which the requirements are checked against), and sines of amplitude
 X_max at 50 and 100 Hz (Tamburrano et al., Energies 13 2267, 2020, Sect. 5)::
 
     steps = ["30 %", "50 %", "70 %", "100 %"], step_hold = "20 ms", step_zero = "20 ms",
@@ -28,6 +29,7 @@ from explorer.core.errors import StudyError
 from explorer.core.units import parse_quantity
 from explorer.inputs.study._section import ParseContext, Section, check_table, quantity_schema
 from explorer.physics.params import MainStage
+from explorer.physics.transient.metrics import WORST_REPEAT_SUFFIX
 
 __all__ = [
     "TestsSpec",
@@ -39,6 +41,9 @@ __all__ = [
     "STEP_METRICS",
     "SINE_METRICS",
     "REPEAT_SUFFIXES",
+    "FIRST_SUFFIX",
+    "WORST_SUFFIX",
+    "WORST_REPEAT_SUFFIX",
     "DEFAULT_STEP_FRACTIONS",
     "SECTION",
 ]
@@ -92,8 +97,14 @@ SINE_METRICS = (
     COMMON_METRICS + ("phase_lag_deg", "amplitude_ratio_db", "X_amplitude_mm", "X_mean_um") + NULL_METRICS
 )
 
-#: a step metric ``m`` also comes as ``m_first`` (the virgin step) and ``m_worst`` (the worst repeat)
-REPEAT_SUFFIXES = ("_first", "_worst")
+#: a step metric ``m`` also comes as ``m_first`` (the virgin step) and ``m_worst`` (the worst
+#: repeat, with ``m_worst_repeat`` its number, 1 the virgin step, and ``repeats`` the number of
+#: repeats). A requirement on a step metric ``m`` is checked against ``m_worst``: it holds only
+#: if it holds on every repeat, the virgin step included; one on ``m_first`` against the
+#: virgin step alone (explorer.pipeline.checks).
+FIRST_SUFFIX = "_first"
+WORST_SUFFIX = "_worst"
+REPEAT_SUFFIXES = (FIRST_SUFFIX, WORST_SUFFIX)
 
 #: default steps as fractions of the stroke: the paper's 0.3, 0.5, 0.7 and 1 mm on its 1 mm stroke
 DEFAULT_STEP_FRACTIONS = (0.3, 0.5, 0.7, 1.0)

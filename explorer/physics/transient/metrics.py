@@ -13,7 +13,15 @@ import numpy as np
 
 from explorer.core.units import DISPLAY_FACTOR
 
-__all__ = ["common_metrics", "step_metrics", "sine_metrics", "null_metrics", "limit_cycle", "WORST"]
+__all__ = [
+    "common_metrics",
+    "step_metrics",
+    "sine_metrics",
+    "null_metrics",
+    "limit_cycle",
+    "WORST",
+    "WORST_REPEAT_SUFFIX",
+]
 
 _MM = DISPLAY_FACTOR["mm"]
 _UM = DISPLAY_FACTOR["um"]
@@ -202,6 +210,23 @@ def null_metrics(t, h, z0, z1) -> dict:
     }
 
 
+#: suffix of the column that names the repeat (1 = the first, virgin, step) holding a metric's
+#: ``_worst`` value; ``repeats`` is the number of repeats of the step test
+WORST_REPEAT_SUFFIX = "_worst_repeat"
+
+
+def _worst_repeat(values, how) -> int:
+    """The repeat (1-based) whose value :func:`_worst` reports: the first NaN, else the first of
+    the largest (magnitude, for "abs"; the first True for "any")."""
+    if how == "any":
+        return next((i + 1 for i, v in enumerate(values) if v), 1)
+    vals = np.asarray(values, dtype=float)
+    nan = np.flatnonzero(np.isnan(vals))
+    if nan.size:
+        return int(nan[0]) + 1
+    return int(np.argmax(np.abs(vals) if how == "abs" else vals)) + 1
+
+
 def _worst(values, how):
     if how == "any":
         return bool(any(values))
@@ -230,8 +255,9 @@ def step_metrics(
 
     The plain names are those of the LAST repeat (a real valve is never in the virgin
     hysteresis state every run starts from); ``<name>_first`` is the first (virgin) repeat's,
-    ``<name>_worst`` the worst over all repeats in the direction of :data:`WORST`. With one
-    repeat all three are equal. Per repeat, with s the step, t_r its rising edge, t_f the
+    ``<name>_worst`` the worst over all repeats in the direction of :data:`WORST`, and
+    ``<name>_worst_repeat`` which repeat that is (1: the virgin step; ``repeats`` the number of
+    repeats). With one repeat all three are equal. Per repeat, with s the step, t_r its rising edge, t_f the
     falling edge and t_e the end of its zero phase (definitions as arguments, like
     python-control's ``step_info``):
 
@@ -281,6 +307,8 @@ def step_metrics(
         out[f"{k}_first"] = v
     for k, how in WORST.items():
         out[f"{k}_worst"] = _worst([r[k] for r in reps], how)
+        out[f"{k}{WORST_REPEAT_SUFFIX}"] = _worst_repeat([r[k] for r in reps], how)
+    out["repeats"] = len(reps)
     amps = [r["hunting_amplitude_um"] for r in reps]
     out["hunting_frequency_Hz_worst"] = reps[int(np.argmax(amps))]["hunting_frequency_Hz"]
     return out
