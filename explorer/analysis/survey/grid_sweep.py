@@ -285,14 +285,26 @@ def _free_kernel(
                 nfs = 0
                 nlow = 0
                 nunreached = 0
-                for k in range(nx):  # no branch, no division: the compiler vectorises it
-                    u = T[k] * span
-                    ns += u > smax
-                    nfv += u < ufv
-                    nfs += u < ufs
-                    nlow += u < ulow
-                    m = min((smax - u) * iL, rho)
-                    nunreached += Kb * (lo + u) * (1.0 - m) < fseat
+                if smax < 0.0:  # x0_lo already exceeds the stroke limit: every point of the axis is x0_lo
+                    ns = nx
+                    nfv = nx * np.int64(ufv > 0.0)
+                    nfs = nx * np.int64(ufs > 0.0)
+                elif ufv <= 0.0 and ufs <= 0.0:
+                    # the axis starts at the lower bound, which meets (32) and (34) (and u <= smax
+                    # meets (31)): only the seat condition varies along it
+                    for k in range(nx):  # no branch, no division: the compiler vectorises it
+                        u = T[k] * span
+                        m = min((smax - u) * iL, rho)
+                        nunreached += Kb * (lo + u) * (1.0 - m) < fseat
+                else:  # a lower bound rounded below (32) or (34): check every point
+                    for k in range(nx):
+                        u = T[k] * span
+                        ns += u > smax
+                        nfv += u < ufv
+                        nfs += u < ufs
+                        nlow += u < ulow
+                        m = min((smax - u) * iL, rho)
+                        nunreached += Kb * (lo + u) * (1.0 - m) < fseat
                 c1 += ns
                 c2 += nfv
                 c4 += nfs

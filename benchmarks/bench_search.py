@@ -1,0 +1,181 @@
+"""The search's figures. This part: the sweep with a free x0 (an x0 axis per (A_r0, d, bender)).
+
+* the package's sweep with ``[design_space] x0 = "free"``: every point of each (A_r0, d,
+  bender)'s x0 axis checked against (31)-(34) and counted, and the free x0 rule's point kept per
+  (A_r0, d, bender) (:mod:`explorer.analysis.survey.grid_sweep`), one core, on about 10^8 points;
+* against a per-point loop in the same run: the same model, constraints and rule point by point
+  in plain Python (``math``) on a subsample, and the rule in numpy broadcasting
+  (:func:`explorer.physics.constraints.x0_free`) on about 10^6 points;
+* and, as the machine's yardstick, a plain compiled loop written here (numba): the per-(A_r0, d)
+  quantities hoisted, x0 = x0_lo + t·span and the checks of (31)-(34) per point, the feasible
+  points counted (nothing written, no rule): such a loop measured 4.5-6.1e8 points/s on a quiet
+  machine, so the ratio of the free sweep to it says where the sweep stands against the target
+  when the machine is busy.
+
+Points are grid points, A_r0 × d × x0 × bender. Machines here are shared and noisy: compare the
+ratios, and read the load average printed beside them. Target: at least 6e8 points/s on one core.
+Usage: python benchmarks/bench_search.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+
+import numba
+import numpy as np
+
+import explorer
+from explorer.analysis.survey.grid_sweep import build_grid, sweep
+from explorer.inputs.study import Range
+from explorer.physics.constraints import X0_SEAT_MARGIN, x0_free
+
+TARGET = 6e8
+
+
+def python_loop(study, A, D):
+    """The free x0 sweep point by point: (27)-(34) per point of every x0 axis, the rule's x0 kept."""
+    stage = study.stage()
+    ms, op, oil = stage.main_stage, stage.operating_point, stage.oil
+    pP, pT, rho, CD = op.supply_pressure, op.tank_pressure, oil.density, oil.discharge_coefficient
+    As, v = ms.A_s, ms.max_velocity
+    dF = stage.delta_F
+    n = study.design_space.x0_points
+    t = [k / (n - 1) for k in range(n)]
+    kept = 0
+    for a in A:
+        pl = pP - 0.5 * rho * (v * As / (CD * a)) ** 2
+        pr = pl - dF / As
+        q = v * As + CD * a * math.sqrt(2 * (pP - pr) / rho)
+        for d in D:
+            F0 = math.pi * d * d / 4 * (pP - pT)
+            for b in study.benders:
+                lo = stage.fail_safe_factor * F0 / b.k_rb
+                F_seat = F0 + b.F_b_max / stage.drive_voltage * stage.remnant_voltage
+                best, best_x = -math.inf, None
+                for tk in t:
+                    if pr <= pT:
+                        continue
+                    xm = q / (CD * math.pi * d * math.sqrt(2 * (pr - pT) / rho))
+                    x0 = lo + tk * max(b.L_max - xm - lo, 0.0)
+                    ok = (xm + x0 <= b.L_max) and (F0 <= b.F_b_max + b.k_rb * x0) and (4 * xm < d)
+                    if ok:
+                        s = min((b.L_max - xm - x0) / b.L_max, 1 - F_seat / (b.k_rb * x0), X0_SEAT_MARGIN)
+                        if s > best:
+                            best, best_x = s, x0
+                kept += best_x is not None
+    return kept
+
+
+@numba.njit(cache=False, nogil=True)
+def plain_loop(h, operating, d, T, X0lo, L, F, K, F0):
+    """Feasible points of the free x0 grid, counted: the yardstick loop (see the module docstring)."""
+    n = 0
+    for a in range(h.shape[0]):
+        if not operating[a]:
+            continue
+        for j in range(d.shape[0]):
+            xm = h[a] / d[j]
+            f0 = F0[j]
+            meter = 4.0 * xm >= d[j]
+            for b in range(L.shape[0]):
+                lo = X0lo[j, b]
+                span = max(L[b] - xm - lo, 0.0)
+                for k in range(T.shape[0]):
+                    x0 = lo + T[k] * span
+                    n += (xm + x0 <= L[b]) & (f0 <= F[b] + K[b] * x0) & (not meter) & (x0 >= lo)
+    return n
+
+
+def median_time(fn, repeats=5):
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts))
+
+
+def x0_axis_figures() -> dict:
+    """points/s of the free x0 sweep, of the per-point Python loop and of the numpy rule, one run."""
+    study = explorer.load_study("studies/paper.toml")
+    ds = dataclasses.replace(
+        study.design_space, x0="free", A_r0=Range(0.05e-6, 0.4e-6, 600), d=Range(0.4e-3, 1.6e-3, 850)
+    )
+    big = study.replace(design_space=ds)
+    nx, nb = ds.x0_points, len(big.benders)
+    g = build_grid(big)
+    sweep(big, grid=g)  # compile (or load numba's cache) outside the timing
+    res = None
+
+    def run():
+        nonlocal res
+        res = sweep(big, grid=g)
+
+    t_sw = median_time(run)
+    plain_args = (
+        g.h,
+        g.operating,
+        g.d,
+        g.x0_t,
+        np.ascontiguousarray(g.x0[0]),
+        g.L_max,
+        g.F_b_max,
+        g.k_rb,
+        g.F_flow0,
+    )
+    plain_loop(*plain_args)
+    t_plain = median_time(lambda: plain_loop(*plain_args))
+    A, D = ds.A_r0.values(), ds.d.values()
+    A_s, D_s = A[::30], D[::40]
+    t_loop = median_time(lambda: python_loop(big, A_s, D_s), repeats=3)
+    n_loop = len(A_s) * len(D_s) * nx * nb
+    stage = big.stage()
+    L = np.array([b.L_max for b in big.benders])
+    F = np.array([b.F_b_max for b in big.benders])
+    K = np.array([b.k_rb for b in big.benders])
+    A_n, D_n = A[::6][:, None, None], D[::10][None, :, None]
+    t_np = median_time(lambda: x0_free(stage, A_n, D_n, L, F, K, fail_safe=True, n=nx), repeats=3)
+    n_np = A_n.size * D_n.size * nb * nx
+    return {
+        "points": res.n_points,
+        "shape": g.shape,
+        "kept": res.n_feasible,
+        "sweep_pts_s": res.n_points / t_sw,
+        "sweep_s": t_sw,
+        "loop_pts_s": n_loop / t_loop,
+        "numpy_pts_s": n_np / t_np,
+        "plain_pts_s": g.size / t_plain,
+    }
+
+
+def main():
+    f = x0_axis_figures()
+    na, nd, nx, nb = f["shape"]
+    print(
+        f"x0-axis sweep: {f['points']:.3g} points ({na} A_r0 x {nd} d x {nx} x0 x {nb} benders), "
+        f"{f['kept']} (A_r0, d, bender) kept with their x0, {f['sweep_s'] * 1e3:.0f} ms; "
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+    )
+    print(f"{'implementation':<52}{'points/s':>12}{'x loop':>10}")
+    for name, r in [
+        ("per-point loop, plain Python (subsample)", f["loop_pts_s"]),
+        ("free x0 rule, numpy broadcast (x0_free, ~1e6 pts)", f["numpy_pts_s"]),
+        ("plain compiled loop, hoisted, counts only (yardstick)", f["plain_pts_s"]),
+        ("sweep with an x0 axis: compiled, hoisted, one core", f["sweep_pts_s"]),
+    ]:
+        print(f"{name:<52}{r:>12.3g}{r / f['loop_pts_s']:>10.1f}")
+    r = f["sweep_pts_s"]
+    print(
+        f"free x0 sweep / plain compiled loop: {r / f['plain_pts_s']:.2f} "
+        f"(the plain loop measured 4.5-6.1e8 points/s on a quiet machine)"
+    )
+    print(
+        f"target >= {TARGET:.0e} points/s on one core: {'meets' if r >= TARGET else 'misses'} it ({r / TARGET:.2f} of target)"
+    )
+
+
+if __name__ == "__main__":
+    main()
