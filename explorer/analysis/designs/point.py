@@ -23,6 +23,7 @@ from explorer.physics.constraints import (
     violated_names,
     x0_free,
     x0_of_rule,
+    x0_seat_force,
 )
 from explorer.physics.params import Bender
 
@@ -141,6 +142,9 @@ def design_columns(stage: Stage, A_r0, d, benders, x0, *, fail_safe: bool) -> di
     F = np.array([b.F_b_max for b in benders], dtype=float)
     K = np.array([b.k_rb for b in benders], dtype=float)
     o = evaluate_arrays(stage, A_r0, d, L, F, K, x0, fail_safe=fail_safe)
+    seat = np.asarray(x0_seat_force(stage, d, F), dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):  # x0 = 0: no seat margin (-inf)
+        seat_margin = 1.0 - seat / (K * x0)
     # no real operating point (p_r <= p_T): the design-point pressures and flow are not physical
     for name in ("p_l", "p_r", "qvr_max"):
         o[name] = np.where(o["violated_bits"] & BIT["operating_point"], np.nan, o[name])
@@ -161,6 +165,10 @@ def design_columns(stage: Stage, A_r0, d, benders, x0, *, fail_safe: bool) -> di
         "p_r_bar": o["p_r"] * f["bar"],
         "F_flow0_N": o["F_flow0"],
         "x0_failsafe_mm": o["x0_failsafe"] * f["mm"],
+        # the seat at null after motion (explorer.physics.constraints.x0_seat_force): the x0 that
+        # holds it, and the relative margin 1 - F_seat/(k_rb x0) the free x0 rule weighs
+        "x0_seated_mm": seat / K * f["mm"],
+        "seat_margin": seat_margin,
         "Q_max_lpm": np.full(n, stage.Q_max * f["lpm"]),
         "L_max_um": L * f["um"],
         "F_b_max_N": F,

@@ -80,6 +80,8 @@ TABLE_COLUMNS = [
     "p_r_bar",
     "F_flow0_N",
     "x0_failsafe_mm",
+    "x0_seated_mm",
+    "seat_margin",
     "Q_max_lpm",
     "L_max_um",
     "F_b_max_N",
