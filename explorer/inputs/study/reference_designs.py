@@ -6,12 +6,13 @@ drawn beside the ranked ones (a published design, the one on the bench, a compet
     A_r0 = "0.1 mm^2"
     d = "1 mm"
     bender = "CMBR08"
-    x0 = "fail-safe"               # "fail-safe" | "minimum" | a length such as "58 um";
+    x0 = "fail-safe"               # "fail-safe" | "minimum" | "free" | a length such as "58 um";
                                    # default: the study's x0 rule
 
-The x0 rules are those of ``[design_space] x0`` (eq 34 fail-safe, or the least x0 meeting
-eq 32), applied to this design's d and bender; resolved by the exploration layer
-(:func:`explorer.analysis.designs.point.resolve_x0`).
+The x0 rules are those of ``[design_space] x0`` (eq 34 fail-safe, the least x0 meeting eq 32,
+or the free x0 rule of the sweep), applied to this design's A_r0, d and bender; resolved by the
+exploration layer (:func:`explorer.analysis.designs.point.resolve_x0`). A reference design keeps
+its own x0 whatever the design space's rule is.
 """
 
 from __future__ import annotations
@@ -22,10 +23,10 @@ from dataclasses import dataclass
 from explorer.core.errors import StudyError
 from explorer.core.units import format_quantity, parse_quantity
 from explorer.inputs.study._section import Section, nearest
+from explorer.physics.constraints import X0_RULES
 
 __all__ = ["ReferenceDesign", "parse_reference_designs", "SECTION", "X0_RULES"]
 
-X0_RULES = ("fail-safe", "minimum")
 _KEYS = ("name", "A_r0", "d", "bender", "x0")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.\-]{0,63}$")
 
@@ -67,7 +68,9 @@ def _one(item, here: str) -> ReferenceDesign:
         x0 = x0.strip()
     elif x0 is not None:
         if isinstance(x0, str) and not any(ch.isdigit() for ch in x0):
-            raise StudyError(f'{here}.x0: {x0!r} is not allowed; write "fail-safe", "minimum" or a length')
+            raise StudyError(
+                f'{here}.x0: {x0!r} is not allowed; write "fail-safe", "minimum", "free" or a length'
+            )
         x0 = parse_quantity(x0, "m", f"{here}.x0")
         if x0 < 0:
             raise StudyError(f"{here}.x0: {item['x0']!r} must be >= 0")
