@@ -859,8 +859,9 @@ def test_sweep_refuses_a_grid_beyond_memory_up_front(tmp_path, monkeypatch):
     study = explorer.load_study(p)
     monkeypatch.setattr(sw, "memory_budget", lambda: 20 << 20)
     calls = []
-    real = sw._grid_kernel
-    monkeypatch.setattr(sw, "_grid_kernel", lambda *a: calls.append(len(a[0])) or real(*a))
+    kernel = "_free_kernel" if study.design_space.x0_free else "_grid_kernel"  # the default x0 is free
+    real = getattr(sw, kernel)
+    monkeypatch.setattr(sw, kernel, lambda *a: calls.append(len(a[0])) or real(*a))
     with pytest.raises(StudyError) as exc:
         run_study(study)
     msg = str(exc.value)

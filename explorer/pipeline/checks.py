@@ -49,7 +49,7 @@ def checked_metric(metric: str, reported) -> str:
 def _repeat_of(metrics: dict, column: str, value):
     """(repeat, repeats) of the value checked: 1-based repeat number (None when it is not a
     step's) and the number of repeats (None for a sine)."""
-    n = metrics.get("repeats")
+    n = _whole(metrics.get("repeats"))
     if column.endswith(FIRST_SUFFIX):
         return 1, n
     if column.endswith(WORST_SUFFIX):
@@ -62,8 +62,17 @@ def _repeat_of(metrics: dict, column: str, value):
                 if i is not None and _same(v, value)
             ]
             k = same[-1] if same else None
-        return (int(k) if k is not None else None), n
-    return (n if n is not None else None), n
+        return _whole(k), n
+    return n, n
+
+
+def _whole(v):
+    """A repeat number or count as an int (records read back may hold 3.0); None when absent."""
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return None
+    return int(v) if math.isfinite(v) else None
 
 
 def _same(a, b) -> bool:

@@ -141,3 +141,9 @@ def test_worst_repeat_matches_worst():
         assert _worst_repeat(vals, how) == k
         w = _worst(vals, how)
         assert (math.isnan(w) and math.isnan(vals[k - 1])) or w == vals[k - 1]
+
+
+def test_repeat_numbers_read_back_as_floats_are_whole():
+    m = {"0.5mm": {**METRICS["0.5mm"], "repeats": 3.0, "hold_ripple_um_worst_repeat": 2.0}}
+    (v,) = design_verdicts(m, SUCCESS, (REQS[0],))
+    assert v["repeat"] == 2 and isinstance(v["repeat"], int) and v["detail"].endswith("(repeat 2 of 3)")
