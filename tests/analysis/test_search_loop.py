@@ -104,3 +104,17 @@ def test_trees_surrogate_is_deterministic(pool):
     a = run_search(pool, P.evaluate, P.REQUIREMENTS, **kw)
     b = run_search(pool, P.evaluate_reversed, P.REQUIREMENTS, **kw)
     assert [r.ranks for r in a.rounds] == [r.ranks for r in b.rounds]
+
+
+def test_ranking_in_chunks_is_exact(pool, monkeypatch):
+    """Predicting the pool in yield order, chunk by chunk, picks what predicting all of it does."""
+    from explorer.analysis.search import loop
+
+    kw = dict(top_k=1, budget=1200, round_size=4, seed=0)
+    monkeypatch.setattr(loop, "RANK_CHUNK", 10**9)
+    whole = run_search(pool, P.evaluate, P.REQUIREMENTS, **kw)
+    monkeypatch.setattr(loop, "RANK_CHUNK", 16)
+    chunked = run_search(pool, P.evaluate, P.REQUIREMENTS, **kw)
+    assert [r.ranks for r in chunked.rounds] == [r.ranks for r in whole.rounds]
+    for a, b in zip(chunked.rounds, whole.rounds):
+        np.testing.assert_allclose(a.designs["p_meet"].to_numpy(), b.designs["p_meet"].to_numpy(), rtol=1e-12)

@@ -242,6 +242,7 @@ def run_search(
     yields = np.nan_to_num(pool["yield"].to_numpy(dtype=float), nan=0.0) if "yield" in pool.columns else None
     if yields is None:
         yields = np.ones(len(pool))
+    by_yield = np.argsort(-yields, kind="stable")  # the pool by yield (ties: the pool's order)
     feats = Features(pool, None if features is None else list(features))
     X = feats.matrix(pool)
     Z, bender = _normalised(pool)
@@ -272,9 +273,8 @@ def run_search(
             idx = [position[r] for r in first if r in position][:n]
             p = np.full(len(pool), PRIOR_PROBABILITY)
         else:
-            lp = _log_probabilities(res, requirements, X, available, surrogate, seed, position)
-            with np.errstate(divide="ignore"):
-                idx = _pick(lp + np.log(yields), available, n, Z, bender, min_separation)
+            model = _fit(res, requirements, X, surrogate, seed, position)
+            idx, lp = _rank(model, X, yields, by_yield, available, n, Z, bender, min_separation)
             p = np.exp(lp)
         if res.n_rounds:
             res.fit_s.append(time.perf_counter() - t0)
@@ -318,21 +318,51 @@ def _collect(outcomes: Iterable[Outcome], rows: pd.DataFrame) -> dict[int, Outco
     return got
 
 
-def _log_probabilities(res: SearchResult, requirements, X, available, kind, seed, position) -> np.ndarray:
-    """ln P(meet every requirement) of every pool row (the prior for rows not available or when
-    fewer than two designs are known)."""
-    p = np.full(len(X), np.log(PRIOR_PROBABILITY))
-    known = sorted(res.outcomes, key=lambda r: position[r])  # the pool's order, not the arrival's
-    if len(known) < 2 or not available.any():
-        return p
+def _fit(res: SearchResult, requirements, X, kind, seed, position) -> Surrogate | None:
+    """The surrogate fitted on every outcome so far, in the pool's order (not the arrival's);
+    None with fewer than two."""
+    known = sorted(res.outcomes, key=lambda r: position[r])
+    if len(known) < 2:
+        return None
     idx = [position[r] for r in known]
     M = np.array([res.outcomes[r].margins(requirements) for r in known], dtype=float)
-    if M.ndim == 1:
-        M = M.reshape(len(known), -1)
-    model = Surrogate(kind, seed).fit(X[idx], M)
-    where = np.flatnonzero(available)
-    p[where] = model.log_probability(X[where])
-    return p
+    return Surrogate(kind, seed).fit(X[idx], M.reshape(len(known), -1))
+
+
+#: pool rows whose probability is predicted at once, in yield order (see :func:`_rank`)
+RANK_CHUNK = 2048
+
+
+def _rank(model, X, yields, by_yield, available, n, Z, bender, min_separation):
+    """The round's picks (pool positions) and ln P of every pool row predicted (-inf for the
+    others; the prior everywhere without a model).
+
+    The score ln P + ln(yield) of a row is at most ln(yield), since P <= 1. The rows are
+    predicted in chunks in yield order; once every pick of the greedy scores at least ln of
+    the highest yield not yet predicted, no row left could change a pick, and the picks are
+    those of predicting every row (exactly: each step of the greedy takes the largest score
+    over the rows still available, and it is among the rows predicted)."""
+    N = len(X)
+    if model is None:
+        lp = np.full(N, np.log(PRIOR_PROBABILITY))
+        with np.errstate(divide="ignore"):
+            return _pick(lp + np.log(yields), available, n, Z, bender, min_separation), lp
+    lp = np.full(N, -np.inf)
+    done = np.zeros(N, dtype=bool)
+    m = RANK_CHUNK
+    while True:
+        head = by_yield[:m]
+        new = head[available[head] & ~done[head]]
+        if new.size:
+            lp[new] = model.log_probability(X[new])
+        done[head] = True
+        with np.errstate(divide="ignore"):
+            score = np.where(done & available, lp + np.log(yields), -np.inf)
+            bound = np.log(yields[by_yield[m]]) if m < N else -np.inf
+        idx = _pick(score, available & done, n, Z, bender, min_separation)
+        if m >= N or (len(idx) == n and all(score[i] >= bound for i in idx)):
+            return idx, lp
+        m *= 2
 
 
 def outcomes_in_pool_order(res: SearchResult) -> Mapping[int, Outcome]:
