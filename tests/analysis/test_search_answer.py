@@ -46,12 +46,12 @@ def _row(pool, rank):
     return pool.loc[pool["rank"] == rank].iloc[0]
 
 
-def _relaxed(reqs, records):
+def _relaxed(reqs, records, removed=()):
     by = {
         r["requirement"]: Requirement(r["metric"], r["test"], r["max"], r["min"], r["strict"])
         for r in records
     }
-    return tuple(by.get(r.name, r) for r in reqs)
+    return tuple(by.get(r.name, r) for r in reqs if r.name not in removed)
 
 
 def test_meets(found, pool):
@@ -81,7 +81,7 @@ def test_no_design_meets_rows_recheck(missed, pool):
     for t in rows:
         assert t["checked"]
         row = _row(pool, t["design"]["rank"])
-        relaxed = _relaxed(TIGHT, t["relaxed_requirements"])
+        relaxed = _relaxed(TIGHT, t["relaxed_requirements"], t["removed_requirements"])
         assert P.passes(row, relaxed), t["text"]  # the truth, not the search's own record
         assert not P.passes(row, TIGHT)
         limit = t["min_yield_to"] if t["min_yield_to"] is not None else 0.8
@@ -200,3 +200,26 @@ def test_nothing_confirmed():
 
     a = answer(SearchResult(pd.DataFrame({"rank": [1], "bender": ["B1"]}), P.REQUIREMENTS))
     assert a["status"] == NO_DESIGN_MEETS and a["trade_offs"] == []
+
+
+def test_never_settled_is_switched_off(pool):
+    """Every design 'never settles' (NaN), as the paper study's do with the paper's gains: no
+    bound admits NaN, so the row switches the requirement off, and its design passes the rest."""
+
+    def never_settles(rows):
+        out = []
+        for o in P.evaluate(rows):
+            obs = dict(o.observations)
+            obs[P.SETTLING.name] = {"nominal": float("nan")}
+            out.append(dataclasses.replace(o, observations=obs))
+        return out
+
+    res = run_search(pool, never_settles, P.REQUIREMENTS, top_k=1, budget=1200, round_size=4)
+    a = answer(res)
+    assert a["status"] == NO_DESIGN_MEETS
+    (t,) = [t for t in a["trade_offs"] if t["relaxes"] == P.SETTLING.name]
+    assert t["to"] == "off" and t["removed_requirements"] == [P.SETTLING.name] and t["checked"]
+    row = _row(pool, t["design"]["rank"])
+    rest = _relaxed(P.REQUIREMENTS, t["relaxed_requirements"], t["removed_requirements"])
+    assert rest == (P.RIPPLE,) and P.passes(row, rest)
+    assert a["nearest_miss"]["failed"][0]["value"] is None  # NaN, reported as null

@@ -171,8 +171,10 @@ def relax_requirement(req, values) -> object | None:
 
 
 def relaxed_requirements(requirements, relaxed: Mapping[str, object]) -> tuple:
-    """``requirements`` with those named in ``relaxed`` (name -> relaxed Requirement) replaced."""
-    return tuple(relaxed.get(r.name, r) for r in requirements)
+    """``requirements`` with those named in ``relaxed`` (name -> relaxed Requirement, or None:
+    switched off) replaced or left out."""
+    out = (relaxed.get(r.name, r) for r in requirements)
+    return tuple(r for r in out if r is not None)
 
 
 def _yield_of(row, use_yield: bool) -> float:
@@ -188,7 +190,8 @@ def _yield_of(row, use_yield: bool) -> float:
 
 def _needs(o, requirements, y: float, min_yield):
     """What design ``o`` needs relaxed to meet: (list of relaxations, relaxable). A relaxation:
-    kind, name, from, to, amount (the shortfall relative to the bound), requirement (relaxed)."""
+    kind, name, from, to, amount (the shortfall relative to the bound), requirement (relaxed;
+    None: switched off, for a value no bound admits: never settled, never reached)."""
     out, relaxable = [], o.success
     if not o.success:
         return [], False
@@ -196,17 +199,15 @@ def _needs(o, requirements, y: float, min_yield):
         obs = o.observations.get(r.name, {})
         if obs and all(r.check(v) for v in obs.values()):
             continue
-        rr = relax_requirement(r, obs.values())
+        rr = relax_requirement(r, obs.values()) if obs else None
         m = o.margin(r)
         amount = -m if math.isfinite(m) else _NAN_SHORTFALL
-        if rr is None:
-            relaxable = False
         out.append(
             {
                 "kind": "requirement",
                 "name": r.name,
                 "from": r.bound(),
-                "to": rr.bound() if rr is not None else None,
+                "to": rr.bound() if rr is not None else "off",
                 "amount": max(amount, 0.0),
                 "requirement": rr,
                 "original": r,
@@ -414,6 +415,7 @@ def answer(result, *, min_yield: float | None = None, yield_model: YieldModel | 
                 _tolerance_row(yield_model, result, designs, rows, needs, ys, min_yield, reqs, pos, miss)
             )
 
+    rows_out = _distinct_rows(rows_out)
     first_row = next((t for t in rows_out if t.get("design") is not None), None)
     fail_txt = "; ".join(
         f"{f['requirement']} {_fmt(f['value'])} ({f['where']}) not {f['bound']}" for f in failed[:2]
@@ -447,6 +449,15 @@ def _fmt(v) -> str:
     return f"{v:.4g}"
 
 
+def _with(others, shown: int = 3) -> str:
+    """`` (with a → b, c → d and 4 more)`` for the other relaxations a row's design needs."""
+    if not others:
+        return ""
+    parts = [f"{x['name']} {x['from']} → {x['to']}" for x in others[:shown]]
+    more = f" and {len(others) - shown} more" if len(others) > shown else ""
+    return " (with " + ", ".join(parts) + more + ")"
+
+
 def _relaxation_record(x) -> dict:
     return {"relaxes": x["name"], "kind": x["kind"], "from": x["from"], "to": x["to"]}
 
@@ -469,17 +480,20 @@ def _row(name, needs, r, row, o, reqs, ys, min_yield) -> dict:
     fig["requirements"] = _values(o, [q for q in reqs if q.name in names])
     text = (
         f"{name} {main['from']} → {main['to']} admits {_label(row)}"
-        + (
-            " (with " + ", ".join(f"{x['name']} {x['from']} → {x['to']}" for x in others) + ")"
-            if others
-            else ""
-        )
+        + _with(others)
         + (f", yield {ys[r]:.1%}" if min_yield is not None else "")
     )
     return {
         **_relaxation_record(main),
         "together_with": [_relaxation_record(x) for x in others],
-        "relaxed_requirements": [x["requirement"].to_record() for x in needs if x["kind"] == "requirement"],
+        "relaxed_requirements": [
+            x["requirement"].to_record()
+            for x in needs
+            if x["kind"] == "requirement" and x["requirement"] is not None
+        ],
+        "removed_requirements": [
+            x["name"] for x in needs if x["kind"] == "requirement" and x["requirement"] is None
+        ],
         "min_yield_to": next((x["value"] for x in needs if x["kind"] == "min_yield"), None),
         "design": fig,
         "computed_from": f"the full-model runs of design {int(r)} (tuning, tests"
@@ -488,6 +502,22 @@ def _row(name, needs, r, row, o, reqs, ys, min_yield) -> dict:
         "checked": _check(o, reqs, needs, ys[r], min_yield),
         "text": text,
     }
+
+
+def _distinct_rows(rows: list[dict]) -> list[dict]:
+    """The rows without repeats: two rows admitting the same design by the same relaxations
+    (the one relaxed first and those together with it) are one row, the first."""
+    seen, out = set(), []
+    for t in rows:
+        d = t.get("design")
+        if d is None or t["kind"] == "tolerance":
+            out.append(t)
+            continue
+        key = (d.get("rank"), frozenset([t["relaxes"], *[x["relaxes"] for x in t["together_with"]]]))
+        if key not in seen:
+            seen.add(key)
+            out.append(t)
+    return out
 
 
 def _empty_row(kind, name, bound, miss, o_miss, reqs) -> dict:
@@ -499,13 +529,14 @@ def _empty_row(kind, name, bound, miss, o_miss, reqs) -> dict:
         "to": None,
         "together_with": [],
         "relaxed_requirements": [],
+        "removed_requirements": [],
         "min_yield_to": None,
         "design": None,
         "computed_from": f"the full-model runs of every confirmed design (nearest miss {int(miss)})",
         "checked": False,
-        "text": f"no bound of {name} admits a confirmed design: "
+        "text": f"relaxing {name} admits no confirmed design (the nearest miss: "
         + (f"{v['where']} {_fmt(v['value'])}" if v else "no value")
-        + " (a metric that never settles or never reaches its set point has no finite bound)",
+        + "; every confirmed design whose runs failed is left out)",
     }
 
 
@@ -551,7 +582,10 @@ def _tolerance_row(ym, result, designs, rows, needs, ys, min_yield, reqs, pos, m
             "factor": factor,
             "meaning": PARAMETERS[worst][1],
             "together_with": [_relaxation_record(x) for x in others],
-            "relaxed_requirements": [x["requirement"].to_record() for x in others],
+            "relaxed_requirements": [
+                x["requirement"].to_record() for x in others if x["requirement"] is not None
+            ],
+            "removed_requirements": [x["name"] for x in others if x["requirement"] is None],
             "min_yield_to": None,
             "design": fig,
             "computed_from": f"the yield of every confirmed design through the simplified model with the "
@@ -559,11 +593,7 @@ def _tolerance_row(ym, result, designs, rows, needs, ys, min_yield, reqs, pos, m
             f"runs of design {int(pick)}",
             "checked": _check(o, reqs, others, ys[pick], min_yield, extra_yield=float(y_new[i])),
             "text": f"{PARAMETERS[worst][1]} tolerance {from_txt} → {to_txt} admits {_label(rows[pick])}"
-            + (
-                " (with " + ", ".join(f"{x['name']} {x['from']} → {x['to']}" for x in others) + ")"
-                if others
-                else ""
-            )
+            + _with(others)
             + f", yield {y_new[i]:.1%} (was {base[i]:.1%})",
         }
     factor, y_new = last
@@ -577,6 +607,7 @@ def _tolerance_row(ym, result, designs, rows, needs, ys, min_yield, reqs, pos, m
         "meaning": PARAMETERS[worst][1],
         "together_with": [],
         "relaxed_requirements": [],
+        "removed_requirements": [],
         "min_yield_to": None,
         "design": None,
         "best_yield_relaxed": float(y_new[best]),
@@ -595,6 +626,7 @@ def _no_tolerance_row(why: str) -> dict:
         "to": None,
         "together_with": [],
         "relaxed_requirements": [],
+        "removed_requirements": [],
         "min_yield_to": None,
         "design": None,
         "computed_from": "",

@@ -11,11 +11,19 @@ Learned after each round of the search, on every design confirmed so far:
 * **the margin of each requirement** that has failed on some design so far (one that has never
   failed gives no information its pass/fail model lacks).
 
-The probability that a design meets every requirement is ``min(Φ(μ_w/σ_w), min_r Φ(μ_r/σ_r))``:
-the pass/fail model's probability that the worst margin is >= 0, bounded above by each
-requirement's own probability (the event "every requirement met" is contained in each "r met",
-so P(all) <= P(r): Fréchet's bound, which needs no assumption of independence between
-requirements that move together, as the rise times of four steps do).
+The probability that a design meets every requirement lies between two bounds made of the
+models' probabilities P_w = Φ(μ_w/σ_w) (the worst margin >= 0) and P_r = Φ(μ_r/σ_r):
+
+* above, ``min(P_w, min_r P_r)``: "every requirement met" is contained in each "r met"
+  (Fréchet's bound, true whatever the dependence between requirements);
+* below, ``Π_r P_r``: requirements that move together, as the rise times of four steps do, are
+  positively associated, and then P(all) >= the product (Harris–FKG).
+
+The search uses their geometric mean, ``ln P = (ln upper + ln lower)/2``. The upper bound
+alone ranks every design alike as soon as one requirement fails on every design so far (the
+paper study's settling time with the paper's gains: never settled, on every design); the
+lower bound alone counts correlated requirements many times. The mean keeps both: a design
+predicted to fail fewer requirements, by less, ranks higher.
 
 The models (``kind``):
 
@@ -163,8 +171,8 @@ class Surrogate:
 
     def _fit_one(self, X, y):
         y = squash(y)
-        if np.ptp(y) == 0:  # a constant: nothing to learn, no uncertainty to claim beyond the floor
-            return ("constant", float(y[0]))
+        # a constant (every design so far failed it alike) is fitted too: near the designs seen
+        # the prediction is that constant, far from them the prior's uncertainty returns
         m = self._model()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # ConvergenceWarning at a length-scale bound: still a fit
@@ -173,8 +181,6 @@ class Surrogate:
 
     def _predict_one(self, fitted, X):
         what, m = fitted
-        if what == "constant":
-            return np.full(len(X), m), np.full(len(X), TREES_SD_FLOOR)
         if what == "trees":  # one multi-output forest: column j of its outputs
             j = m
             return self._trees_mu[:, j], self._trees_sd[:, j]
@@ -225,14 +231,16 @@ class Surrogate:
         from threadpoolctl import threadpool_limits
 
         X = np.asarray(X, dtype=float)
-        lp = None
         with threadpool_limits(1):
             self._prepare(X)
-            for _j, fitted in self.models:
-                mu, sd = self._predict_one(fitted, X)
-                lj = log_normal_cdf(mu / sd)
-                lp = lj if lp is None else np.minimum(lp, lj)
-        return np.zeros(len(X)) if lp is None else lp
+            logs = {j: log_normal_cdf(np.divide(*self._predict_one(f, X))) for j, f in self.models}
+        worst = logs.pop(None)
+        if not logs:
+            return worst
+        per = np.stack(list(logs.values()))
+        upper = np.minimum(worst, per.min(axis=0))
+        lower = per.sum(axis=0)
+        return 0.5 * (upper + lower)
 
     def probability(self, X) -> np.ndarray:
         """Probability that each design meets every requirement."""
