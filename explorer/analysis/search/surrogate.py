@@ -109,12 +109,13 @@ class Features:
                 keep.append(j)
         self.columns = [cols[j] for j in keep]
         X = X[:, keep]
-        self.mean = np.array([np.nanmean(X[:, j]) for j in range(X.shape[1])])
-        self.std = np.array([np.nanstd(X[:, j]) or 1.0 for j in range(X.shape[1])])
+        fin = [X[np.isfinite(X[:, j]), j] for j in range(X.shape[1])]  # inf, NaN: left out
+        self.mean = np.array([f.mean() for f in fin])
+        self.std = np.array([f.std() or 1.0 for f in fin])
         self.benders = sorted(set(pool["bender"])) if "bender" in pool.columns else []
 
     def matrix(self, rows) -> np.ndarray:
-        """Standardised features of ``rows`` (NaN replaced by the pool mean, i.e. 0)."""
+        """Standardised features of ``rows`` (NaN and inf as the pool mean, i.e. 0)."""
         X = rows[self.columns].to_numpy(dtype=float) if self.columns else np.zeros((len(rows), 0))
         Z = (X - self.mean) / self.std
         Z = np.where(np.isfinite(Z), Z, 0.0)
