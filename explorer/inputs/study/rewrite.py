@@ -29,9 +29,12 @@ def study_toml_with(
     set to ``name`` when given; a relative ``[design_space] catalog`` made absolute from ``base``
     (the original's directory) so the new file reads from anywhere; ``header`` as a comment on
     the first line. Comments and layout of the original are kept (tomlkit)."""
-    doc = tomlkit.parse(original_text)
     if header:
-        doc.body.insert(0, (None, tomlkit.comment(header)))
+        # As text before parsing: inserting into ``doc.body`` bypasses tomlkit's key index,
+        # and a later ``doc["study"]["name"] = ...`` then hits the comment instead of the table.
+        lines = "".join(f"# {line}\n".replace("# \n", "#\n") for line in header.splitlines())
+        original_text = lines + original_text
+    doc = tomlkit.parse(original_text)
     ds = doc.get("design_space")
     if base is not None and ds is not None and isinstance(ds.get("catalog"), str):
         cat = Path(str(ds["catalog"]))
