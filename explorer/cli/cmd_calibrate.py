@@ -47,8 +47,11 @@ def summary_record(res) -> dict:
         "chi2_fit": res.chi2_fit,
         "n_fit_points": res.n_fit_points,
         "n_simulations": res.n_simulations,
+        "simulations_by_stage": res.simulations_by_stage,
         "wall_s": res.wall_s,
         "correlation": res.correlation.to_dict(),
+        "correlation_statements": res.correlation_statements(),
+        "misfit": res.misfit,
         "values_SI": res.values,
         "calibrated_values_SI": res.calibrated_values,
         "undetermined": list(res.undetermined),
@@ -59,12 +62,13 @@ def run(args) -> int:
     if args.jobs < 1:
         raise StudyError(f"--jobs {args.jobs}: must be at least 1")
     study = load_study(args.study)
-    spec = load_calibration(args.data, study)
     params = None
     if args.params is not None:
         params = [s.strip() for s in args.params.split(",") if s.strip()]
         if not params:
             raise StudyError("--params: give at least one parameter name")
+    # --params first: the file's checks (enough data for the parameters) count the chosen ones
+    spec = load_calibration(args.data, study, params=params)
     if args.holdout:
         bad = [h for h in args.holdout if h not in spec.data.tests]
         if bad:

@@ -49,7 +49,7 @@ import io
 import math
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -516,8 +516,13 @@ def calibration_from_dict(
     where: str = "<dict>",
     base: Path | None = None,
     unknowns: tuple[Unknown, ...] | None = None,
+    params: Sequence[str] | None = None,
 ) -> CalibrationSpec:
-    """Parse the tables of a calibration file (see the module docstring) against ``study``."""
+    """Parse the tables of a calibration file (see the module docstring) against ``study``.
+
+    ``params`` (names, e.g. the command line's ``--params``) replaces the file's ``[fit]
+    parameters`` before any check counts them: a name the file lists keeps its ``[fit].bounds``,
+    another takes the study's range."""
     _check_keys(where, data, _TOP, "a calibration file")
     unknowns = tuple(unknowns if unknowns is not None else study_unknowns(study))
     if "design" not in data:
@@ -526,6 +531,8 @@ def calibration_from_dict(
         raise _err(where, "missing [fit] (parameters = [...] to fit)")
     design = _parse_design(where, data["design"], getattr(study, "catalog", None))
     fitspec = _parse_fit(where, data["fit"], unknowns)
+    if params is not None:
+        fitspec["parameters"] = _chosen_parameters(params, fitspec["parameters"], unknowns)
     tests_t = data.get("test", [])
     if not isinstance(tests_t, list) or not tests_t:
         raise _err(where, "no [[test]]: declare each measured test (name and step or sine)")
@@ -569,15 +576,35 @@ def calibration_from_dict(
     )
     if n_fit < len(fitspec["parameters"]):
         raise _err(
-            f"{where} [fit].parameters",
+            f"{where} [fit].parameters" if params is None else "--params",
             f"{len(fitspec['parameters'])} parameters but only {n_fit} data "
             "points to fit them: fit fewer or measure more",
         )
     return CalibrationSpec(source=where, design=design, data=cdata, **fitspec)
 
 
-def load_calibration(path, study) -> CalibrationSpec:
-    """Read and check a calibration file (TOML) against ``study``."""
+def _chosen_parameters(params, listed, unknowns) -> tuple[Unknown, ...]:
+    """The Unknowns named by ``params``: the file's (with its bounds) where it lists the name,
+    else the study's; a clear error for a name that is neither, or one given twice."""
+    params = list(params)
+    if not params:
+        raise StudyError("--params: give at least one parameter name")
+    if len(set(params)) != len(params):
+        raise StudyError(f"--params {','.join(params)}: a name is given twice")
+    by_name = {u.name: u for u in listed}
+    pool = {u.name: u for u in unknowns}
+    names = list(pool)
+    for n in params:
+        if n not in by_name and n not in pool:
+            raise StudyError(
+                f"--params: unknown parameter {n!r}{nearest(n, names)}; allowed: {', '.join(names)}"
+            )
+    return tuple(by_name.get(n) or pool[n] for n in params)
+
+
+def load_calibration(path, study, params: Sequence[str] | None = None) -> CalibrationSpec:
+    """Read and check a calibration file (TOML) against ``study``; ``params``: the parameters to
+    fit instead of the file's ``[fit] parameters`` (:func:`calibration_from_dict`)."""
     p = Path(path)
     text = read_text_file(p, what="calibration file", limit=MAX_DATA_BYTES)
     try:
@@ -587,7 +614,7 @@ def load_calibration(path, study) -> CalibrationSpec:
     except RecursionError:
         raise StudyError(f"{p}: not valid TOML: nested too deeply") from None
     try:
-        return calibration_from_dict(data, study, where=str(p), base=p.parent)
+        return calibration_from_dict(data, study, where=str(p), base=p.parent, params=params)
     except UnitError:
         raise
     except RecursionError:

@@ -150,8 +150,16 @@ def calibration_page(res, *, title: str = "Calibration") -> str:
             (
                 "Hold-out prediction",
                 f"<p>Tests left out of the fit: {html.escape(', '.join(res.holdout))}. rms normalised residual "
-                f"{hs['rms_nominal']:.3g} with the nominal parameters, {hs['rms_fit']:.3g} with the fitted ones "
-                f"(1 = within the measurement's uncertainty).</p>"
+                f"{hs['rms_nominal']:.3g} with the nominal parameters, {hs['rms_calibrated']:.3g} with the "
+                f"calibrated study's values (1 = within the measurement's uncertainty)"
+                + (
+                    f"; model_low to model_high: its range across the undetermined parameters "
+                    f"({html.escape(', '.join(res.undetermined))}), which the calibrated study keeps at "
+                    f"the study's values"
+                    if res.undetermined
+                    else ""
+                )
+                + ".</p>"
                 + _table(
                     h,
                     [
@@ -161,9 +169,11 @@ def calibration_page(res, *, title: str = "Calibration") -> str:
                         "measured",
                         "uncertainty",
                         "model_nominal",
-                        "model_fit",
+                        "model_calibrated",
+                        "model_low",
+                        "model_high",
                         "residual_nominal",
-                        "residual_fit",
+                        "residual_calibrated",
                     ],
                 ),
             )
@@ -171,7 +181,7 @@ def calibration_page(res, *, title: str = "Calibration") -> str:
     warn = (
         ("<ul>" + "".join(f"<li>{html.escape(w)}</li>" for w in res.warnings) + "</ul>")
         if res.warnings
-        else "<p>None: with the fitted parameters every consequence checked holds.</p>"
+        else "<p>None: with the calibrated study's values every consequence checked holds.</p>"
     )
     blocks.append(("Consequences", warn + _table(res.consequences)))
     figs = calibration_figures(res)

@@ -50,6 +50,7 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 from scipy import optimize
+from scipy.stats import chi2 as chi2_dist
 from scipy.stats import qmc
 
 from explorer.analysis.designs.full_model import design_system as _design_system
@@ -104,6 +105,14 @@ NAN_PENALTY = 30.0
 FAIL_PENALTY = 100.0
 #: |correlation| from which two estimates are reported as determined only together
 CORRELATION_LIMIT = 0.9
+#: a fit is a misfit when chi^2 lies above the 99 % point of chi^2 with m - p degrees of freedom
+#: (the data disagree with every parameter value more than their uncertainty allows) and the
+#: reduced chi^2 is above MISFIT_REDUCED (well above 1, not only a chance excess of a small fit)
+MISFIT_PERCENTILE = 0.99
+MISFIT_REDUCED = 2.0
+#: undetermined parameters up to which the spread of the predictions is taken at every corner
+#: of their box (2^k points); above it at as many scrambled Sobol points
+_SPREAD_CORNERS_MAX = 3
 #: stopping rules of every least-squares solve: chi^2 is needed to about 1e-4 of itself (the
 #: profile threshold is 3.84) and the parameters to 1e-3 of their range (finer than the
 #: finite-difference step); scipy's defaults (1e-8) would spend most evaluations below the noise
@@ -309,10 +318,22 @@ class CalibrationResult:
     undetermined: tuple = ()
     calibrated_values: dict = field(default_factory=dict)
     fit_histories: dict = field(default_factory=dict, repr=False)
+    #: {} for a fit that matches its data; else reduced_chi2, p_value, dof and ``worst`` (the
+    #: data that disagree most: test, quantity, normalised residual at the fit)
+    misfit: dict = field(default_factory=dict)
+    #: full-model tests run by each stage of the fit: starts, covariance, profiles,
+    #: determined_refit (the determined subset alone), predictions (every test at nominal, fit,
+    #: calibrated study and across the undetermined parameters)
+    simulations_by_stage: dict = field(default_factory=dict)
 
     def statements(self) -> list[str]:
         """What the data determine, one sentence a parameter."""
         return list(self.parameters["statement"])
+
+    def correlation_statements(self) -> list[str]:
+        """The pairs the data determine only together (|correlation| >= CORRELATION_LIMIT), one
+        sentence a pair."""
+        return _strong_pairs(self.correlation)
 
     def summary_lines(self) -> list[str]:
         """The console summary (each line at most about 120 characters)."""
@@ -330,8 +351,13 @@ class CalibrationResult:
             hs = self.holdout_summary
             lines.append(
                 f"hold-out prediction ({', '.join(self.holdout)}): rms normalised residual "
-                f"{hs['rms_nominal']:.3g} at nominal -> {hs['rms_fit']:.3g} fitted "
-                f"(1 = within the measurement's uncertainty)"
+                f"{hs['rms_nominal']:.3g} at nominal -> {hs['rms_calibrated']:.3g} with the calibrated study"
+                + (
+                    f" ({hs['rms_fit']:.3g} at the fit's own estimates)"
+                    if self.undetermined and math.isfinite(hs["rms_fit"])
+                    else ""
+                )
+                + " (1 = within the measurement's uncertainty)"
             )
             lines += [f"  {s}" for s in hs.get("lines", [])]
         lines += [f"warning: {w}" for w in self.warnings]
@@ -434,6 +460,18 @@ def fit(
         u0s += list(sob.random(starts - 1))
     start_rows, best = [], None
     for k, u0 in enumerate(u0s):
+        if best is not None and best[0] <= max(m - p, 1):
+            # reduced chi^2 <= 1: the best start already matches the data within their uncertainty;
+            # another start could only find an equally good point, which the profiles below report
+            start_rows.append(
+                {
+                    "start": k,
+                    "chi2": math.nan,
+                    "status": 0,
+                    "message": "skipped: fit already within the data's uncertainty",
+                }
+            )
+            continue
         sol = optimize.least_squares(
             prob.fun,
             np.asarray(u0, dtype=float),
@@ -452,6 +490,7 @@ def fit(
         if best is None or cost < best[0]:
             best = (cost, sol)
     chi2_fit, sol = best
+    stages = {"starts": prob.n_sims}
     u_best = np.clip(sol.x, 0.0, 1.0)
     chi2_nom = float(np.sum(prob.fun(u_nom) ** 2))
 
@@ -466,9 +505,10 @@ def fit(
         corr = cov / np.outer(sd, sd)
     corr_df = pd.DataFrame(corr, index=[u.name for u in params], columns=[u.name for u in params])
 
+    stages["covariance"] = prob.n_sims - sum(stages.values())
     # ---- profiles where the linear interval cannot be trusted
     delta = CHI2_95_1DOF * s2
-    rows, profiles = [], {}
+    rows, profiles, box = [], {}, []
     for j, u in enumerate(params):
         lo_u, hi_u = u_best[j] - 1.96 * sd[j], u_best[j] + 1.96 * sd[j]
         at_bound = u_best[j] <= 1e-3 or u_best[j] >= 1 - 1e-3
@@ -493,6 +533,7 @@ def fit(
             )
             method = "profile"
         lo_u, hi_u = max(lo_u, 0.0), min(hi_u, 1.0)
+        box.append((lo_u, hi_u))
         est = u.from_unit(float(u_best[j]))
         lo, hi = u.from_unit(lo_u), u.from_unit(hi_u)
         if closed_lo and closed_hi:
@@ -537,16 +578,42 @@ def fit(
                 "statement": statement,
             }
         )
-    par_df = pd.DataFrame(rows)
     values = dict(fixed)
     values.update({u.name: u.from_unit(float(a)) for u, a in zip(params, u_best)})
 
-    # ---- every test (fitted and held out) at nominal and at the fit
+    # only what the data determine goes into the calibrated study: an undetermined estimate is one of
+    # many equally good values, and writing it would pass that arbitrariness on to every later run
+    undetermined = tuple(r["parameter"] for r in rows if r["determined"] != "yes")
+    und_idx = [j for j, u in enumerate(params) if u.name in undetermined]
+    # the calibrated study's own point: the study's values for the undetermined parameters and the
+    # determined ones refitted alone with those held (their best values where the study will run)
+    u_cal = u_best.copy()
+    u_cal[und_idx] = u_nom[und_idx]
+    det_idx = [j for j in range(p) if j not in und_idx]
+    stages["profiles"] = prob.n_sims - sum(stages.values())
+    if und_idx and det_idx:
+        u_cal = _refit_subset(prob, u_cal, det_idx, max_nfev)
+    stages["determined_refit"] = prob.n_sims - sum(stages.values())
+    for j, row in enumerate(rows):
+        row["calibrated"] = params[j].from_unit(float(u_cal[j])) if j in det_idx else math.nan
+        if j in det_idx and und_idx and not math.isclose(row["calibrated"], row["estimate"], rel_tol=1e-3):
+            row["statement"] += (
+                f"; the calibrated study takes {_fmt(params[j], row['calibrated'])} (refitted with "
+                f"{', '.join(undetermined)} at the study's values)"
+            )
+    par_df = pd.DataFrame(rows)
+
+    # ---- every test (fitted and held out) at nominal, at the fit, at the calibrated study and
+    # across the undetermined parameters' intervals (the spread of what the calibrated study predicts)
     allp = _Problem(system, data.subset(data.data_tests()), params, fixed, mapper, diff_step)
-    nom_runs, fit_runs = allp.runs([u_nom, u_best])
-    resid = _residual_table(allp, nom_runs, fit_runs, holdout)
-    hold_summary = _holdout_summary(resid, holdout)
-    cons, warns = _consequences(allp.names, nom_runs, fit_runs, requirements or {})
+    spread_us = _spread_points(u_cal, und_idx, box, seed)
+    nom_runs, fit_runs, cal_runs, *spread_runs = allp.runs([u_nom, u_best, u_cal, *spread_us])
+    resid = _residual_table(allp, nom_runs, fit_runs, holdout, cal_runs, spread_runs)
+    hold_summary = _holdout_summary(resid, holdout, bool(undetermined))
+    cons, warns = _consequences(allp.names, nom_runs, fit_runs, requirements or {}, cal_runs, spread_runs)
+    misfit = _misfit(chi2_fit, m, p, resid)
+    if misfit:
+        warns.insert(0, misfit["sentence"])
     for u, row in zip(params, rows):
         if row["determined"] == "no":
             warns.append(
@@ -554,10 +621,8 @@ def fit(
                 f"calibrated study keeps the study's value; measure a test that moves it"
             )
     used = tuple(params) + tuple(_fixed_unknowns(fixed, params))
-    # only what the data determine goes into the calibrated study: an undetermined estimate is one of
-    # many equally good values, and writing it would pass that arbitrariness on to every later run
-    undetermined = tuple(r["parameter"] for r in rows if r["determined"] != "yes")
-    kept = {k: v for k, v in values.items() if k not in undetermined}
+    kept = dict(fixed)
+    kept.update({params[j].name: params[j].from_unit(float(u_cal[j])) for j in det_idx})
     calibrated = calibrated_study(study, kept, used) if study is not None else None
     fit_hist = {
         n: (allp.per_test[n][1], nr["model_histories"], fr["model_histories"])
@@ -576,6 +641,7 @@ def fit(
         chi2_fit=chi2_fit,
         n_fit_points=m,
         n_simulations=prob.n_sims + allp.n_sims,
+        simulations_by_stage={**stages, "predictions": allp.n_sims},
         wall_s=time.perf_counter() - t0,
         holdout=holdout,
         holdout_summary=hold_summary,
@@ -584,7 +650,29 @@ def fit(
         undetermined=undetermined,
         calibrated_values=kept,
         fit_histories=fit_hist,
+        misfit=misfit,
     )
+
+
+def _refit_subset(prob: _Problem, u: np.ndarray, free: Sequence[int], max_nfev: int) -> np.ndarray:
+    """``u`` with the parameters ``free`` refitted (the others held), from their values in ``u``."""
+    u = u.copy()
+
+    def full(v):
+        w = u.copy()
+        w[free] = v
+        return w
+
+    sol = optimize.least_squares(
+        lambda v: prob.fun(full(v)),
+        u[free],
+        jac=lambda v: prob.jac(full(v), free),
+        bounds=(0.0, 1.0),
+        method="trf",
+        max_nfev=max_nfev,
+        **_TOLERANCES,
+    )
+    return full(np.clip(sol.x, 0.0, 1.0))
 
 
 def _profile(
@@ -598,7 +686,15 @@ def _profile(
     for side in (grid[grid > u_best[j]], grid[grid < u_best[j]][::-1]):
         start = u_best.copy()
         for g in side:
-            c, start = _profile_point(prob, start, j, float(g), max_nfev)
+            # the others held where they are first: that chi^2 bounds the profile's from above, so
+            # a point already below the threshold needs no refit (the profile is below it too); an
+            # undetermined parameter's profile then costs one evaluation a point instead of a fit
+            held = start.copy()
+            held[j] = float(g)
+            c = float(np.sum(prob.fun(held) ** 2))
+            if c > chi2_min + delta:
+                c, held = _profile_point(prob, start, j, float(g), max_nfev)
+            start = held
             out[float(g)] = c
             if c > chi2_min + delta:
                 break
@@ -631,12 +727,46 @@ def _profile_point(prob: _Problem, u_start: np.ndarray, j: int, g: float, max_nf
     return float(sol.fun @ sol.fun), full(np.clip(sol.x, 0.0, 1.0))
 
 
-def _residual_table(prob: _Problem, nom_runs, fit_runs, holdout) -> pd.DataFrame:
+def _spread_points(u_cal: np.ndarray, idx: Sequence[int], box: Sequence[tuple], seed: int) -> list:
+    """Points (unit cube) across the intervals ``box[j]`` of the undetermined parameters ``idx``,
+    the others at ``u_cal``: every corner for up to _SPREAD_CORNERS_MAX of them, else as many
+    scrambled Sobol points (2^_SPREAD_CORNERS_MAX). No point when every parameter is determined."""
+    if not idx:
+        return []
+    k = len(idx)
+    if k <= _SPREAD_CORNERS_MAX:
+        cube = np.array([[(c >> i) & 1 for i in range(k)] for c in range(2**k)], dtype=float)
+    else:
+        cube = qmc.Sobol(d=k, scramble=True, seed=seed).random(2**_SPREAD_CORNERS_MAX)
+    out = []
+    for row in cube:
+        u = u_cal.copy()
+        for c, j in zip(row, idx):
+            lo, hi = box[j]
+            u[j] = lo + c * (hi - lo)
+        out.append(u)
+    return out
+
+
+def _spread(values: Sequence[float]) -> tuple[float, float]:
+    v = [x for x in values if math.isfinite(x)]
+    return (min(v), max(v)) if v else (math.nan, math.nan)
+
+
+def _residual_table(
+    prob: _Problem, nom_runs, fit_runs, holdout, cal_runs=None, spread_runs=()
+) -> pd.DataFrame:
+    """One row per datum: measured, the model at nominal, at the fit's estimates and at the
+    calibrated study's values (``model_calibrated``; ``model_low``/``model_high``: its range
+    across the undetermined parameters' intervals, NaN when all are determined)."""
+    cal_runs = fit_runs if cal_runs is None else cal_runs
     rows = []
-    for name, nr, fr in zip(prob.names, nom_runs, fit_runs):
+    for i, (name, nr, fr, cr) in enumerate(zip(prob.names, nom_runs, fit_runs, cal_runs)):
         mets, hists = prob.per_test[name]
+        spread = [sr[i] for sr in spread_runs]
         k = 0
         for md in mets:
+            lo, hi = _spread([float(sr["model"][k]) for sr in spread])
             rows.append(
                 {
                     "test": name,
@@ -649,6 +779,10 @@ def _residual_table(prob: _Problem, nom_runs, fit_runs, holdout) -> pd.DataFrame
                     "model_fit": fr["model"][k],
                     "residual_nominal": nr["residuals"][k],
                     "residual_fit": fr["residuals"][k],
+                    "model_calibrated": cr["model"][k],
+                    "residual_calibrated": cr["residuals"][k],
+                    "model_low": lo,
+                    "model_high": hi,
                     "holdout": name in holdout,
                     "where": md.where,
                 }
@@ -656,6 +790,7 @@ def _residual_table(prob: _Problem, nom_runs, fit_runs, holdout) -> pd.DataFrame
             k += 1
         for hd in hists:
             n = len(hd)
+            lo, hi = _spread([float(np.sqrt(np.mean(sr["residuals"][k : k + n] ** 2))) for sr in spread])
             rows.append(
                 {
                     "test": name,
@@ -668,6 +803,10 @@ def _residual_table(prob: _Problem, nom_runs, fit_runs, holdout) -> pd.DataFrame
                     "model_fit": math.nan,
                     "residual_nominal": float(np.sqrt(np.mean(nr["residuals"][k : k + n] ** 2))),
                     "residual_fit": float(np.sqrt(np.mean(fr["residuals"][k : k + n] ** 2))),
+                    "model_calibrated": math.nan,
+                    "residual_calibrated": float(np.sqrt(np.mean(cr["residuals"][k : k + n] ** 2))),
+                    "model_low": lo,
+                    "model_high": hi,
                     "holdout": name in holdout,
                     "where": hd.where,
                     "n_samples": n,
@@ -681,42 +820,97 @@ def _residual_table(prob: _Problem, nom_runs, fit_runs, holdout) -> pd.DataFrame
     return df
 
 
-def _holdout_summary(resid: pd.DataFrame, holdout) -> dict:
+def _holdout_summary(resid: pd.DataFrame, holdout, spread: bool = False) -> dict:
+    """The hold-out tests' prediction by the calibrated study (the values it contains), with
+    its range across the undetermined parameters' intervals when there are any (``spread``)."""
     if not holdout:
         return {}
     h = resid[resid["holdout"]]
     w = h["n_samples"].to_numpy(dtype=float)
-    rn = h["residual_nominal"].to_numpy(dtype=float)
-    rf = h["residual_fit"].to_numpy(dtype=float)
+
+    def rms(col):
+        r = h[col].to_numpy(dtype=float)
+        return float(np.sqrt(np.sum(w * r**2) / w.sum())) if w.size else math.nan
+
     lines = []
     for _, r in h.iterrows():
+        rng = (
+            f"; {r['model_low']:.4g} to {r['model_high']:.4g} across the undetermined parameters"
+            if spread and math.isfinite(r["model_low"])
+            else ""
+        )
         if r["kind"] == "metric":
             lines.append(
                 f"{r['quantity']} at {r['test']}: measured {r['measured']:.4g} +- {r['uncertainty']:.2g}, "
-                f"nominal {r['model_nominal']:.4g} ({r['residual_nominal']:+.1f} sd), fitted "
-                f"{r['model_fit']:.4g} ({r['residual_fit']:+.1f} sd)"
+                f"nominal {r['model_nominal']:.4g} ({r['residual_nominal']:+.1f} sd), calibrated study "
+                f"{r['model_calibrated']:.4g} ({r['residual_calibrated']:+.1f} sd){rng}"
             )
         else:
+            rng = (
+                f"; {r['model_low']:.2f} to {r['model_high']:.2f} sd across the undetermined parameters"
+                if spread and math.isfinite(r["model_low"])
+                else ""
+            )
             lines.append(
                 f"{r['quantity']} history at {r['test']}: rms {r['residual_nominal']:.2f} sd at nominal, "
-                f"{r['residual_fit']:.2f} sd fitted"
+                f"{r['residual_calibrated']:.2f} sd with the calibrated study{rng}"
             )
     return {
-        "rms_nominal": float(np.sqrt(np.sum(w * rn**2) / w.sum())) if w.size else math.nan,
-        "rms_fit": float(np.sqrt(np.sum(w * rf**2) / w.sum())) if w.size else math.nan,
+        "rms_nominal": rms("residual_nominal"),
+        "rms_fit": rms("residual_fit"),
+        "rms_calibrated": rms("residual_calibrated"),
         "lines": lines,
     }
 
 
-def _consequences(names, nom_runs, fit_runs, requirements: Mapping[str, float]):
-    """Per test: null leakage after the test, hold ripple and the remnant check, nominal and fitted;
-    warnings where the fitted parameters break what the nominal ones met."""
+def _misfit(chi2_fit: float, m: int, p: int, resid: pd.DataFrame) -> dict:
+    """{} when the fit matches its data within their uncertainty; else what says it does not:
+    chi^2 above the MISFIT_PERCENTILE point of chi^2 with m - p degrees of freedom and the reduced
+    chi^2 above MISFIT_REDUCED. ``worst``: the three fitted data with the largest |residual|."""
+    dof = m - p
+    if dof <= 0:
+        return {}
+    red = chi2_fit / dof
+    if red <= MISFIT_REDUCED or chi2_fit <= chi2_dist.ppf(MISFIT_PERCENTILE, dof):
+        return {}
+    f = resid[~resid["holdout"]].copy()
+    f["abs"] = f["residual_fit"].abs()
+    worst = [
+        {"test": r["test"], "quantity": r["quantity"], "residual_fit": float(r["residual_fit"])}
+        for _, r in f.sort_values("abs", ascending=False).head(3).iterrows()
+    ]
+    which = ", ".join(
+        f"{w['quantity']}{' history' if w['quantity'] in _FRAME else ''} at {w['test']} ({w['residual_fit']:+.1f} sd)"
+        for w in worst
+    )
+    return {
+        "reduced_chi2": float(red),
+        "dof": int(dof),
+        "p_value": float(chi2_dist.sf(chi2_fit, dof)),
+        "worst": worst,
+        "sentence": (
+            f"misfit: reduced chi^2 {red:.3g} on {dof} degrees of freedom (p = {chi2_dist.sf(chi2_fit, dof):.1e}): "
+            f"the model cannot match these data within their uncertainty with any value of the fitted "
+            f"parameters, so the intervals above are those of a misfit, not a measurement of them; the data "
+            f"that disagree most: {which}; fit other parameters, or check these data"
+        ),
+    }
+
+
+def _consequences(
+    names, nom_runs, fit_runs, requirements: Mapping[str, float], cal_runs=None, spread_runs=()
+):
+    """Per test: null leakage after the test, hold ripple and the remnant check, nominal, at the
+    fit's estimates and with the calibrated study's values (``_calibrated``; ``_low``/``_high``:
+    their range across the undetermined parameters, NaN when all are determined); warnings where
+    the calibrated study breaks what the nominal one met."""
     rows, warns = [], []
     q_max = requirements.get("q_null_lpm")
     ripple_max = requirements.get("hold_ripple_um")
-    for name, nr, fr in zip(names, nom_runs, fit_runs):
+    cal_runs = fit_runs if cal_runs is None else cal_runs
+    for i, (name, nr, fit_run, fr) in enumerate(zip(names, nom_runs, fit_runs, cal_runs)):
         row = {"test": name}
-        for tag, run in (("nominal", nr), ("fit", fr)):
+        for tag, run in (("nominal", nr), ("fit", fit_run), ("calibrated", fr)):
             met = run["metrics"]
             rem = run["remnant"] or {}
             row[f"q_null_lpm_{tag}"] = met.get("q_null_lpm", math.nan)
@@ -725,29 +919,41 @@ def _consequences(names, nom_runs, fit_runs, requirements: Mapping[str, float]):
             row[f"failsafe_margin_N_{tag}"] = rem.get("failsafe_margin_N", math.nan)
             row[f"lifts_at_null_{tag}"] = rem.get("lifts")
             row[f"success_{tag}"] = run["success"]
+        for key in ("q_null_lpm", "hold_ripple_um"):
+            lo, hi = _spread([float(sr[i]["metrics"].get(key, math.nan)) for sr in spread_runs])
+            row[f"{key}_low"], row[f"{key}_high"] = lo, hi
         rows.append(row)
         if not fr["success"]:
-            warns.append(f"{name}: the full model fails with the fitted parameters ({fr['message']})")
+            warns.append(f"{name}: the full model fails with the calibrated study's values ({fr['message']})")
             continue
-        if row["lifts_at_null_fit"]:
+
+        def rng(key, fmt):
+            lo, hi = row[f"{key}_low"], row[f"{key}_high"]
+            return (
+                f"; {lo:{fmt}} to {hi:{fmt}} across the undetermined parameters" if math.isfinite(lo) else ""
+            )
+
+        if row["lifts_at_null_calibrated"]:
             warns.append(
-                f"{name}: with the fitted hysteresis the remnant opening force after the test, "
-                f"{row['remnant_force_N_fit']:.2f} N, exceeds the fail-safe margin at null "
-                f"{row['failsafe_margin_N_fit']:.2f} N: the valve lifts off its seat at null "
-                f"(null leakage {row['q_null_lpm_fit']:.3g} L/min per valve, "
+                f"{name}: with the calibrated hysteresis the remnant opening force after the test, "
+                f"{row['remnant_force_N_calibrated']:.2f} N, exceeds the fail-safe margin at null "
+                f"{row['failsafe_margin_N_calibrated']:.2f} N: the valve lifts off its seat at null "
+                f"(null leakage {row['q_null_lpm_calibrated']:.3g} L/min per valve, "
                 f"{row['q_null_lpm_nominal']:.3g} at nominal)"
             )
-        q = row["q_null_lpm_fit"]
+        q = row["q_null_lpm_calibrated"]
         if q_max is not None and math.isfinite(q) and q > q_max:
             warns.append(
-                f"{name}: with the fitted parameters the null leakage after the test is {q:.3g} L/min per "
-                f"valve, above the requirement {q_max:g} L/min ({row['q_null_lpm_nominal']:.3g} at nominal)"
+                f"{name}: with the calibrated study the null leakage after the test is {q:.3g} L/min per "
+                f"valve, above the requirement {q_max:g} L/min ({row['q_null_lpm_nominal']:.3g} at nominal"
+                f"{rng('q_null_lpm', '.3g')})"
             )
-        rp = row["hold_ripple_um_fit"]
+        rp = row["hold_ripple_um_calibrated"]
         if ripple_max is not None and math.isfinite(rp) and rp > ripple_max:
             warns.append(
-                f"{name}: with the fitted parameters the hold ripple is {rp:.3g} um peak to peak, above the "
-                f"requirement {ripple_max:g} um ({row['hold_ripple_um_nominal']:.3g} at nominal)"
+                f"{name}: with the calibrated study the hold ripple is {rp:.3g} um peak to peak, above the "
+                f"requirement {ripple_max:g} um ({row['hold_ripple_um_nominal']:.3g} at nominal"
+                f"{rng('hold_ripple_um', '.3g')})"
             )
     return pd.DataFrame(rows), warns
 
@@ -835,7 +1041,7 @@ def calibrate(
     ``profile``...; default: the file's). Returns a :class:`CalibrationResult` with
     ``.parameters`` (estimate and interval), ``.residuals``, ``.study`` (calibrated) and the rest.
     """
-    spec = data if isinstance(data, CalibrationSpec) else load_calibration(data, study)
+    spec = data if isinstance(data, CalibrationSpec) else load_calibration(data, study, params=params)
     chosen = spec.parameters
     if params is not None:
         by_name = {u.name: u for u in spec.parameters}
