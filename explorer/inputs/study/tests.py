@@ -89,7 +89,16 @@ STEP_METRICS = (
 
 #: metrics a sine test reports (over its settled cycles; the null leakage after its return to 0)
 SINE_METRICS = (
-    COMMON_METRICS + ("phase_lag_deg", "amplitude_ratio_db", "X_amplitude_mm", "X_mean_um") + NULL_METRICS
+    COMMON_METRICS
+    + (
+        "phase_lag_deg",
+        "phase_lag_shift_deg",
+        "amplitude_ratio_db",
+        "X_amplitude_mm",
+        "X_reached_mm",
+        "X_mean_um",
+    )
+    + NULL_METRICS
 )
 
 #: a step metric ``m`` also comes as ``m_first`` (the virgin step) and ``m_worst`` (the worst repeat)

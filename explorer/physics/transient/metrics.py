@@ -13,7 +13,15 @@ import numpy as np
 
 from explorer.core.units import DISPLAY_FACTOR
 
-__all__ = ["common_metrics", "step_metrics", "sine_metrics", "null_metrics", "limit_cycle", "WORST"]
+__all__ = [
+    "common_metrics",
+    "step_metrics",
+    "sine_metrics",
+    "null_metrics",
+    "limit_cycle",
+    "mean_level_crossings",
+    "WORST",
+]
 
 _MM = DISPLAY_FACTOR["mm"]
 _UM = DISPLAY_FACTOR["um"]
@@ -286,6 +294,52 @@ def step_metrics(
     return out
 
 
+def mean_level_crossings(t, y, level, band):
+    """Times [s] at which ``y`` crosses ``level``: (rising, falling), each linearly interpolated
+    between the two samples around the crossing. A crossing counts once the signal has gone
+    from beyond ``level - band`` to beyond ``level + band`` (or back: a Schmitt band, so a
+    ripple or a hunting oscillation on the way through the level counts once); its time is
+    the last crossing of the level itself before the far side of the band was reached."""
+    side = np.where(y > level + band, 1, np.where(y < level - band, -1, 0))
+    k = np.nonzero(side)[0]
+    if k.size < 2:
+        return np.zeros(0), np.zeros(0)
+    turns = np.nonzero(np.diff(side[k]) != 0)[0]
+    rising, falling = [], []
+    for i in turns:
+        a, b = k[i], k[i + 1]  # last sample on the old side of the band, first on the new
+        seg = y[a : b + 1] - level
+        # the last sign change of y - level on [a, b]
+        ch = np.nonzero(np.signbit(seg[:-1]) != np.signbit(seg[1:]))[0]
+        j = a + (int(ch[-1]) if ch.size else 0)
+        y0, y1 = y[j] - level, y[j + 1] - level
+        tc = t[j] + (t[j + 1] - t[j]) * (y0 / (y0 - y1) if y0 != y1 else 0.0)
+        (rising if side[b] > 0 else falling).append(float(tc))
+    return np.asarray(rising), np.asarray(falling)
+
+
+def _shift_lag_deg(t, x_ref, x, f):
+    """360 f times the mean time shift between the demand's and the response's crossings of
+    their own mean levels [deg] (> 0 when the response lags), over the window of ``t``: each
+    crossing of the demand paired with the response's crossing in the same direction nearest
+    to it, the shift taken in (-T/2, T/2]. NaN when the response does not cross its mean
+    (the Schmitt band is 10 % of each signal's peak-to-peak)."""
+    T = 1.0 / f
+    shifts = []
+    for sig_d, sig_r in zip(
+        mean_level_crossings(t, x_ref, float(np.mean(x_ref)), 0.1 * float(np.ptp(x_ref))),
+        mean_level_crossings(t, x, float(np.mean(x)), 0.1 * float(np.ptp(x))),
+    ):
+        if sig_r.size == 0:
+            continue
+        for td in sig_d:
+            d = (sig_r - td + 0.5 * T) % T - 0.5 * T  # wrapped into [-T/2, T/2)
+            shifts.append(float(d[np.argmin(np.abs(d))]))
+    if not shifts:
+        return math.nan
+    return float(360.0 * f * np.mean(shifts))
+
+
 def sine_metrics(t, h, test, *, average_time=5e-3) -> dict:
     """Fundamental response to a :class:`~explorer.physics.transient.benches.SineTest`.
 
@@ -293,8 +347,15 @@ def sine_metrics(t, h, test, *, average_time=5e-3) -> dict:
     integral of X and X_ref at the test frequency f):
 
     * ``amplitude_ratio_db``: 20 log10(|X_1|/|X_ref,1|) [dB];
-    * ``phase_lag_deg``: arg(X_ref,1) - arg(X_1) in (-180, 180] [deg], > 0 when X lags;
-    * ``X_amplitude_mm``: |X_1| [mm]; ``X_mean_um``: mean of X over those cycles [um];
+    * ``phase_lag_deg``: arg(X_ref,1) - arg(X_1) in (-180, 180] [deg], > 0 when X lags (the
+      first harmonic, as the frequency response of ISO 10770-1);
+    * ``phase_lag_shift_deg``: 360 f times the time shift between the demand's and the
+      response's crossings of their own mean levels, averaged over the crossings (rising and
+      falling) of those cycles [deg], > 0 when X lags: what an engineer reads off a trace. The
+      two agree for a sinusoidal response and part when the response is distorted (a
+      rate-limited spool moving as a triangle);
+    * ``X_amplitude_mm``: |X_1| [mm]; ``X_reached_mm``: the amplitude reached, half the
+      peak-to-peak of X over those cycles [mm]; ``X_mean_um``: mean of X over them [um];
 
     and, with a null hold (``null_time`` > 0) and the flows in ``h``, the null leakage after
     the return to zero, :func:`null_metrics` over the last ``average_time`` (5 ms, at most
@@ -320,7 +381,9 @@ def sine_metrics(t, h, test, *, average_time=5e-3) -> dict:
     out = {
         "amplitude_ratio_db": float(20 * math.log10(abs(x1) / abs(r1))),
         "phase_lag_deg": float(lag),
+        "phase_lag_shift_deg": _shift_lag_deg(ts, h["X_ref"][sel], h["X"][sel], test.frequency),
         "X_amplitude_mm": float(abs(x1) * _MM),
+        "X_reached_mm": float(0.5 * np.ptp(h["X"][sel]) * _MM),
         "X_mean_um": float(np.trapezoid(h["X"][sel], ts) / T * _UM),
     }
     if test.null_time > 0 and "qv_l" in h:
