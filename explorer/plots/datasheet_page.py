@@ -340,7 +340,9 @@ pressure of {s["supply_pressure_bar"]:.4g} bar and a stroke of ±{s["stroke_mm"]
 run about mid-stroke (the piezo-valves are preloaded shut at null, a dead band the threshold measures);
 the flow-curve hysteresis depends on the sweep rate (the PID's following lag) and is given at the sweep stated.</p>
 {_controller_note(s)}
+{_resonance_note(s)}
 <h2>Headline figures</h2>{_table(ds.headline)}{ref_note}{fail}
+{_phase_two_ways(s)}
 <h2>Supply-pressure sensitivity</h2>{_table(ds.sensitivity)}
 <p class="note">Null leakage (here and in the headline figures) {html.escape(str(s.get("q_null_measured", "")))};
 the leakage curve holds each position after a ramp from rest.</p>
@@ -348,6 +350,39 @@ the leakage curve holds each position after a ramp from rest.</p>
 {divs}
 </body></html>
 """
+
+
+def _resonance_note(s: dict) -> str:
+    """A flag above the headline figures for every resonance peak above +3 dB."""
+    peaks = s.get("resonances") or []
+    if not peaks:
+        return ""
+    return (
+        "<p class='note' style='color:#b00020'><b>Resonance:</b> "
+        + html.escape("; ".join(peaks))
+        + ". The response amplifies the demand there: the -3 dB frequency alone does not describe it.</p>"
+    )
+
+
+def _phase_two_ways(s: dict) -> str:
+    """The frequency points where the first-harmonic lag (ISO 10770-1) and the lag read off the
+    trace (the shift of the mean-level crossings) differ by more than 2 deg: both, side by side."""
+    rows = []
+    for a in s.get("amplitudes", []):
+        for p in a.get("phase_two_ways") or []:
+            rows.append(
+                f"<tr><td>±{a['amplitude_pct']:g} %</td><td>{p['frequency_Hz']:.4g}</td>"
+                f"<td>{p['phase_lag_deg']:.1f}</td><td>{p['phase_lag_shift_deg']:.1f}</td></tr>"
+            )
+    if not rows:
+        return ""
+    return (
+        "<h2>Phase lag two ways</h2><p class='note'>Where they differ by more than 2°: phase_lag_deg, the "
+        "first harmonic (the frequency response of ISO 10770-1), and phase_lag_shift_deg, 360·f times the "
+        "time shift between the demand's and the response's mean-level crossings (what a trace shows).</p>"
+        '<table class="data"><thead><tr><th>amplitude</th><th>frequency_Hz</th><th>phase_lag_deg</th>'
+        "<th>phase_lag_shift_deg</th></tr></thead><tbody>" + "".join(rows) + "</tbody></table>"
+    )
 
 
 def _controller_note(s: dict) -> str:

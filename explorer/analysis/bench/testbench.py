@@ -256,32 +256,92 @@ def _fr_points(records, jobs, amp_pct, factor):
             if rec is None or not rec.get("success"):
                 continue
             m = rec["metrics"]
-            pts.append((j.info["frequency"], float(m["amplitude_ratio_db"]), float(m["phase_lag_deg"])))
-    pts.sort()
+            pts.append(
+                (
+                    j.info["frequency"],
+                    float(m["amplitude_ratio_db"]),
+                    float(m["phase_lag_deg"]),
+                    float(m.get("phase_lag_shift_deg", math.nan)),
+                )
+            )
+    pts = sorted(dict((p[0], p) for p in pts).values())  # one point a frequency
     return pts
 
 
-def _trimmed(pts):
+def _trimmed(pts, shift: bool = False):
+    """(f, ratio_db, lag unwrapped) up to the lag's 180 deg, and with ``shift`` the crossing-shift
+    lag beside it (each within 180 deg of the first-harmonic lag at its frequency)."""
     f = np.array([p[0] for p in pts])
     r = np.array([p[1] for p in pts])
     lag = unwrap_lag(f, [p[2] for p in pts])
     n = trim_at_lag(f, lag)
-    return f[:n], r[:n], lag[:n]
+    if not shift:
+        return f[:n], r[:n], lag[:n]
+    sh = np.array([p[3] for p in pts], dtype=float)
+    sh = sh + 360.0 * np.round((lag - sh) / 360.0)
+    return f[:n], r[:n], lag[:n], sh[:n]
 
 
-def refinement_jobs(system, spec: DatasheetSpec, jobs: list, records: dict) -> list:
+#: the frequency grid is refined between two neighbours whose amplitude ratio differs by more
+#: than this [dB] or whose lag by more than FAST_LAG_DEG, or where the lag runs backwards or the
+#: ratio peaks: there a straight line between the points would hide the curve
+FAST_RATIO_DB = 2.0
+FAST_LAG_DEG = 15.0
+#: refinement rounds for fast changes (each adds at most FAST_POINTS_MAX points a series)
+FAST_ROUNDS = 2
+FAST_POINTS_MAX = 8
+#: a resonance peak above this [dB] is flagged on the datasheet
+RESONANCE_FLAG_DB = 3.0
+#: the first-harmonic and the crossing-shift lag are both shown where they differ by more [deg]
+PHASE_TWO_WAYS_DEG = 2.0
+
+
+def fast_change_frequencies(frequencies, ratio_db, lag_deg) -> list[float]:
+    """Log-midpoints [Hz] of the neighbouring frequencies between which the response changes
+    fast (|d ratio| > FAST_RATIO_DB, |d lag| > FAST_LAG_DEG), the lag decreases, or beside the
+    ratio's largest point when it is a peak inside the grid; at most FAST_POINTS_MAX, the
+    largest changes first."""
+    f = np.asarray(frequencies, dtype=float)
+    r = np.asarray(ratio_db, dtype=float)
+    lag = np.asarray(lag_deg, dtype=float)
+    if f.size < 2:
+        return []
+    score = {}
+    for i in range(f.size - 1):
+        dr, dl = abs(r[i + 1] - r[i]), lag[i + 1] - lag[i]
+        s = max(dr / FAST_RATIO_DB, abs(dl) / FAST_LAG_DEG, 1.5 if dl < 0 else 0.0)
+        if s > 1.0:
+            score[i] = s
+    k = int(np.nanargmax(r)) if np.isfinite(r).any() else -1
+    if 0 < k < f.size - 1 and r[k] > max(r[0], 0.0):
+        for i in (k - 1, k):
+            score[i] = max(score.get(i, 0.0), 1.2)
+    pick = sorted(score, key=lambda i: -score[i])[:FAST_POINTS_MAX]
+    return sorted(float(math.sqrt(f[i] * f[i + 1])) for i in pick if f[i + 1] / f[i] > 1.005)
+
+
+def refinement_jobs(system, spec: DatasheetSpec, jobs: list, records: dict, *, fast: bool = False) -> list:
     """Second-round jobs: ``spec.refine`` points inside the brackets of the first -3 dB and
-    -90 deg crossings of every series (from the first round's records)."""
+    -90 deg crossings of every series (from the first round's records); with ``fast``, the
+    points of :func:`fast_change_frequencies` instead (where the response changes fast between
+    the points run so far). Frequencies already run are not repeated."""
     if spec.refine <= 0:
         return []
     out = []
+    done = {j.label for j in jobs}
     for amp_pct, factor in _series(spec):
         pts = _fr_points(records, jobs, amp_pct, factor)
         if len(pts) < 2:
             continue
         f, r, lag = _trimmed(pts)
-        extra = refinement_frequencies(f, r, lag, n=spec.refine)
-        out += frequency_response_jobs(system, spec, [amp_pct], factor, extra)
+        extra = (
+            fast_change_frequencies(f, r, lag) if fast else refinement_frequencies(f, r, lag, n=spec.refine)
+        )
+        new = [
+            j for j in frequency_response_jobs(system, spec, [amp_pct], factor, extra) if j.label not in done
+        ]
+        out += new
+        done |= {j.label for j in new}
     return out
 
 
@@ -299,7 +359,16 @@ def build_datasheet(
     more = refinement_jobs(system, spec, jobs, records)
     if more:
         records.update(runner(more))
-    return assemble(system, spec, jobs + more, records, name=name, reference=reference)
+        jobs = jobs + more
+    # then where the response changes fast between the points (a resonance, a lag that runs
+    # backwards), until no line between two points hides the curve or FAST_ROUNDS are spent
+    for _ in range(FAST_ROUNDS):
+        more = refinement_jobs(system, spec, jobs, records, fast=True)
+        if not more:
+            break
+        records.update(runner(more))
+        jobs = jobs + more
+    return assemble(system, spec, jobs, records, name=name, reference=reference)
 
 
 # ---- assembly -------------------------------------------------------------------------------
@@ -360,20 +429,28 @@ def assemble(
     for amp_pct, factor in _series(spec):
         pts = _fr_points(records, jobs, amp_pct, factor)
         if len(pts) < 2:
-            f = r = lag = np.array([])
+            f = r = lag = sh = np.array([])
         else:
-            f, r, lag = _trimmed(pts)
+            f, r, lag, sh = _trimmed(pts, shift=True)
         f3 = crossing(f, r, -3.0, falling=True) if f.size else math.nan
         f90 = crossing(f, lag, 90.0, falling=False) if f.size else math.nan
+        peak = _resonance(f, r)
+        why3, why90 = _why_no_crossing(f, r, lag, peak, len(pts))
+        two_ways = [
+            {"frequency_Hz": float(fi), "phase_lag_deg": float(li), "phase_lag_shift_deg": float(si)}
+            for fi, li, si in zip(f, lag, sh)
+            if math.isfinite(si) and abs(si - li) > PHASE_TWO_WAYS_DEG
+        ]
         amp = amp_pct / 100.0 * stroke
         bias = spec_bias(spec, amp, stroke)
-        for fi, ri, li in zip(f, r, lag):
+        for fi, ri, li, si in zip(f, r, lag, sh):
             rows.append(
                 {
                     "amplitude_pct": amp_pct,
                     "frequency_Hz": float(fi),
                     "amplitude_ratio_db": float(ri),
                     "phase_lag_deg": float(li),
+                    "phase_lag_shift_deg": float(si),
                     "amplitude_mm": amp * F["mm"],
                     "bias_mm": bias * F["mm"],
                     "supply_factor": factor,
@@ -387,6 +464,12 @@ def assemble(
                     "bias_mm": bias * F["mm"],
                     "f_minus3dB_Hz": f3,
                     "f_minus90deg_Hz": f90,
+                    "f_minus3dB_why": why3,
+                    "f_minus90deg_why": why90,
+                    "peak_db": peak["peak_db"],
+                    "peak_Hz": peak["peak_Hz"],
+                    "resonance": peak["resonance"],
+                    "phase_two_ways": two_ways,
                     "n_points": int(f.size),
                 }
             )
@@ -404,12 +487,13 @@ def assemble(
             "frequency_Hz",
             "amplitude_ratio_db",
             "phase_lag_deg",
+            "phase_lag_shift_deg",
             "amplitude_mm",
             "bias_mm",
             "supply_factor",
         ],
     )
-    amps = pd.DataFrame(amp_rows)
+    amps = pd.DataFrame([{k: v for k, v in a.items() if k != "phase_two_ways"} for a in amp_rows])
 
     # transfer function fitted to the small-amplitude response
     fit_pct = spec.fit_amplitude_pct if spec.fit_amplitude_pct is not None else spec.small_amplitude_pct
@@ -578,9 +662,26 @@ def assemble(
         "amplitudes": [
             {
                 k: row[k]
-                for k in ("amplitude_pct", "amplitude_mm", "bias_mm", "f_minus3dB_Hz", "f_minus90deg_Hz")
+                for k in (
+                    "amplitude_pct",
+                    "amplitude_mm",
+                    "bias_mm",
+                    "f_minus3dB_Hz",
+                    "f_minus90deg_Hz",
+                    "f_minus3dB_why",
+                    "f_minus90deg_why",
+                    "peak_db",
+                    "peak_Hz",
+                    "resonance",
+                    "phase_two_ways",
+                )
             }
             for row in amp_rows
+        ],
+        "resonances": [
+            f"resonance peak +{row['peak_db']:.1f} dB at {row['peak_Hz']:.0f} Hz (±{row['amplitude_pct']:g} %)"
+            for row in amp_rows
+            if row["resonance"]
         ],
         "hysteresis_pct": fc.hysteresis_pct if fc else math.nan,
         "threshold_pct": fc.threshold_pct if fc else math.nan,
@@ -640,14 +741,56 @@ def assemble(
     )
 
 
+def _resonance(f, r) -> dict:
+    """The largest amplitude ratio of a series, its frequency, and whether it is a resonance
+    peak: above RESONANCE_FLAG_DB and not at the grid's lowest frequency."""
+    if not len(f) or not np.isfinite(r).any():
+        return {"peak_db": math.nan, "peak_Hz": math.nan, "resonance": False}
+    k = int(np.nanargmax(r))
+    pk = float(r[k])
+    return {"peak_db": pk, "peak_Hz": float(f[k]), "resonance": bool(pk > RESONANCE_FLAG_DB and k > 0)}
+
+
+def _why_no_crossing(f, r, lag, peak: dict, n_run: int) -> tuple[str, str]:
+    """Why the -3 dB and the -90 deg frequencies are missing ('' where they were found)."""
+    if len(f) < 2:
+        why = f"not measured: {n_run} frequency point(s) succeeded, at least 2 are needed"
+        return why, why
+    top = f"{float(np.max(f)):.4g} Hz"
+    pk = f": peaks +{peak['peak_db']:.1f} dB at {peak['peak_Hz']:.0f} Hz" if peak["resonance"] else ""
+    why3 = why90 = ""
+    if not math.isfinite(crossing(f, r, -3.0, falling=True)):
+        why3 = (
+            f"already below -3 dB at the lowest frequency {float(f[0]):.4g} Hz"
+            if r[0] <= -3.0
+            else f"never 3 dB below up to {top}{pk}"
+        )
+    if not math.isfinite(crossing(f, lag, 90.0, falling=False)):
+        why90 = (
+            f"already above 90° lag at the lowest frequency {float(f[0]):.4g} Hz"
+            if lag[0] >= 90.0
+            else f"the lag stays below 90° up to {top} (largest {float(np.max(lag)):.0f}°)"
+        )
+    return why3, why90
+
+
 def headline_table(summary: dict) -> pd.DataFrame:
     """The headline figures with units (and the reference valve's where it quotes one)."""
     ref = summary.get("reference") or {}
     rows = []
+    notes = {}
     for a in summary["amplitudes"]:
         bias = f" about {a['bias_mm']:g} mm" if a["bias_mm"] else " about null"
-        rows.append((f"-3 dB frequency at ±{a['amplitude_pct']:g} %{bias}", a["f_minus3dB_Hz"], "Hz", None))
-        rows.append((f"-90° frequency at ±{a['amplitude_pct']:g} %{bias}", a["f_minus90deg_Hz"], "Hz", None))
+        if a.get("resonance"):
+            label = f"RESONANCE PEAK at ±{a['amplitude_pct']:g} %{bias}"
+            rows.append((label, a["peak_db"], "dB", None))
+            notes[label] = f"at {a['peak_Hz']:.0f} Hz: above +{RESONANCE_FLAG_DB:g} dB"
+        label = f"-3 dB frequency at ±{a['amplitude_pct']:g} %{bias}"
+        rows.append((label, a["f_minus3dB_Hz"], "Hz", None))
+        notes[label] = a.get("f_minus3dB_why", "")
+        label = f"-90° frequency at ±{a['amplitude_pct']:g} %{bias}"
+        rows.append((label, a["f_minus90deg_Hz"], "Hz", None))
+        notes[label] = a.get("f_minus90deg_why", "")
     for s in summary["rise_time_ms"]:
         is_big = s["step_pct"] == max(x["step_pct"] for x in summary["rise_time_ms"])
         rows.append(
@@ -698,11 +841,33 @@ def headline_table(summary: dict) -> pd.DataFrame:
     if ref.get("supply_pressure_bar") is not None:
         rows.insert(0, ("supply pressure", summary["supply_pressure_bar"], "bar", ref["supply_pressure_bar"]))
     df = pd.DataFrame(rows, columns=["figure", "value", "unit", "reference"])
+    df["note"] = [
+        _headline_note(fig, v, notes.get(fig, ""), summary) for fig, v in zip(df["figure"], df["value"])
+    ]
     if ref:
         df = df.rename(columns={"reference": "reference valve"})
     else:
         df = df.drop(columns=["reference"])
     return df
+
+
+def _headline_note(figure: str, value, note: str, summary: dict) -> str:
+    """The note beside a headline figure: the given one, or for a missing value ("–") why."""
+    if note:
+        return note
+    if isinstance(value, (int, float)) and math.isfinite(value):
+        return ""
+    failed = summary.get("failures") or []
+    if "dead time" in figure or "equivalent 2nd order" in figure:
+        return "not fitted: fewer than 3 points of the small-amplitude response"
+    if any(w in figure for w in ("flow", "hysteresis", "threshold", "linearity", "symmetry")):
+        fl = [x for x in failed if x.startswith("flow")]
+        return f"the flow-curve sweep failed ({fl[0]})" if fl else "no flow curve: the sweep was not run"
+    if "rise time" in figure:
+        return "never reached 90 % of the step within its hold"
+    if "leakage" in figure or "quiescent" in figure:
+        return "no hold or step record to measure it on" + (f" ({failed[0]})" if failed else "")
+    return "not computed" + (f" ({failed[0]})" if failed else "")
 
 
 def spec_zero_time(spec: DatasheetSpec) -> float:

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import textwrap
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -351,16 +352,12 @@ class CalibrationResult:
             hs = self.holdout_summary
             lines.append(
                 f"hold-out prediction ({', '.join(self.holdout)}): rms normalised residual "
-                f"{hs['rms_nominal']:.3g} at nominal -> {hs['rms_calibrated']:.3g} with the calibrated study"
-                + (
-                    f" ({hs['rms_fit']:.3g} at the fit's own estimates)"
-                    if self.undetermined and math.isfinite(hs["rms_fit"])
-                    else ""
-                )
-                + " (1 = within the measurement's uncertainty)"
+                f"{hs['rms_nominal']:.3g} at nominal -> {hs['rms_calibrated']:.3g} with the calibrated study "
+                f"(1 = within the measurement's uncertainty)"
             )
             lines += [f"  {s}" for s in hs.get("lines", [])]
-        lines += [f"warning: {w}" for w in self.warnings]
+        for w in self.warnings:
+            lines += textwrap.wrap(f"warning: {w}", width=150, subsequent_indent="  ")
         return lines
 
 
