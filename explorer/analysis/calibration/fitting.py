@@ -345,9 +345,8 @@ class CalibrationResult:
             f"-> {self.chi2_fit:.4g} fitted (reduced {self.chi2_fit / dof:.3g}); "
             f"{self.n_simulations} simulations, {self.wall_s:.1f} s"
         ]
-        lines += [f"  {s}" for s in self.statements()]
-        corr = _strong_pairs(self.correlation)
-        lines += [f"  {s}" for s in corr]
+        for s in self.statements() + _strong_pairs(self.correlation):
+            lines += textwrap.wrap(s, width=150, initial_indent="  ", subsequent_indent="    ")
         if self.holdout:
             hs = self.holdout_summary
             lines.append(
@@ -355,7 +354,8 @@ class CalibrationResult:
                 f"{hs['rms_nominal']:.3g} at nominal -> {hs['rms_calibrated']:.3g} with the calibrated study "
                 f"(1 = within the measurement's uncertainty)"
             )
-            lines += [f"  {s}" for s in hs.get("lines", [])]
+            for s in hs.get("lines", []):
+                lines += textwrap.wrap(s, width=150, initial_indent="  ", subsequent_indent="    ")
         for w in self.warnings:
             lines += textwrap.wrap(f"warning: {w}", width=150, subsequent_indent="  ")
         return lines
@@ -595,8 +595,7 @@ def fit(
         row["calibrated"] = params[j].from_unit(float(u_cal[j])) if j in det_idx else math.nan
         if j in det_idx and und_idx and not math.isclose(row["calibrated"], row["estimate"], rel_tol=1e-3):
             row["statement"] += (
-                f"; the calibrated study takes {_fmt(params[j], row['calibrated'])} (refitted with "
-                f"{', '.join(undetermined)} at the study's values)"
+                f"; calibrated study: {_fmt(params[j], row['calibrated'])} (refitted, the undetermined at the study's values)"
             )
     par_df = pd.DataFrame(rows)
 
@@ -832,7 +831,7 @@ def _holdout_summary(resid: pd.DataFrame, holdout, spread: bool = False) -> dict
     lines = []
     for _, r in h.iterrows():
         rng = (
-            f"; {r['model_low']:.4g} to {r['model_high']:.4g} across the undetermined parameters"
+            f"; {r['model_low']:.4g} to {r['model_high']:.4g} across the undetermined"
             if spread and math.isfinite(r["model_low"])
             else ""
         )
@@ -844,7 +843,7 @@ def _holdout_summary(resid: pd.DataFrame, holdout, spread: bool = False) -> dict
             )
         else:
             rng = (
-                f"; {r['model_low']:.2f} to {r['model_high']:.2f} sd across the undetermined parameters"
+                f"; {r['model_low']:.2f} to {r['model_high']:.2f} sd across the undetermined"
                 if spread and math.isfinite(r["model_low"])
                 else ""
             )
