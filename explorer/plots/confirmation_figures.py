@@ -67,7 +67,18 @@ STEP_DISPLAY_METRICS = (
     "x_null_r_um",
     "fall_time_ms",
 )
-SINE_DISPLAY_METRICS = ("phase_lag_deg", "amplitude_ratio_db", "X_amplitude_mm", "X_mean_um", "q_null_lpm")
+SINE_DISPLAY_METRICS = (
+    "phase_lag_deg",
+    "phase_lag_shift_deg",
+    "amplitude_ratio_db",
+    "X_amplitude_mm",
+    "X_reached_mm",
+    "X_mean_um",
+    "q_null_lpm",
+)
+#: phase_lag_shift_deg (the lag read off a trace) is shown beside the first harmonic's only where
+#: the two differ by more than this [deg] at some sine test
+PHASE_TWO_WAYS_DEG = 2.0
 
 #: cell colours of the verdicts
 VERDICT_COLORS = {"met": "#d9f2d9", "failed": "#f9d0d0", "not reached": "#fde3c0"}
@@ -292,6 +303,15 @@ def metrics_table_html(metrics: dict, verdicts: list[dict], labels: list[str], k
                     m in metrics.get(lab, {}) for lab, k in zip(labels, kinds) if k == kind
                 ):
                     names.append(m)
+    if "phase_lag_shift_deg" in names and not any(
+        abs(
+            float(metrics.get(lab, {}).get("phase_lag_shift_deg", 0.0))
+            - float(metrics.get(lab, {}).get("phase_lag_deg", 0.0))
+        )
+        > PHASE_TWO_WAYS_DEG
+        for lab in labels
+    ):
+        names.remove("phase_lag_shift_deg")
     for v in verdicts:
         if v["metric"] not in names:
             names.append(v["metric"])

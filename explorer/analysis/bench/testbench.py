@@ -216,7 +216,7 @@ def datasheet_jobs(system, spec: DatasheetSpec = DatasheetSpec()) -> list:
             _sampled(system, FLOW_SAMPLES_PER_SWEEP, spec.sweep_time_s),
             triangle_test(stroke, spec.sweep_time_s),
             "flow",
-            {},
+            {"sweep_time_s": float(spec.sweep_time_s)},
         )
     ]
     for amp_pct, factor in _series(spec):
@@ -290,6 +290,11 @@ FAST_LAG_DEG = 15.0
 #: refinement rounds for fast changes (each adds at most FAST_POINTS_MAX points a series)
 FAST_ROUNDS = 2
 FAST_POINTS_MAX = 8
+#: hysteresis and threshold are taken at a flow-curve sweep slow enough that halving its rate
+#: changes both by less than this fraction (ISO 10770-1 measures them where the dynamics do not
+#: count): the sweep time is doubled from the spec's at most SLOW_SWEEP_DOUBLINGS times
+SLOW_SWEEP_CHANGE = 0.10
+SLOW_SWEEP_DOUBLINGS = 4
 #: a resonance peak above this [dB] is flagged on the datasheet
 RESONANCE_FLAG_DB = 3.0
 #: the first-harmonic and the crossing-shift lag are both shown where they differ by more [deg]
@@ -368,7 +373,58 @@ def build_datasheet(
             break
         records.update(runner(more))
         jobs = jobs + more
+    # slower flow-curve sweeps, one at a time, until halving the rate changes hysteresis and
+    # threshold by less than SLOW_SWEEP_CHANGE (or SLOW_SWEEP_DOUBLINGS are spent)
+    for _ in range(SLOW_SWEEP_DOUBLINGS):
+        sweeps = _sweeps(system, jobs, records)
+        if not sweeps or sweeps[-1][1] is None:
+            break
+        if len(sweeps) >= 2 and _sweep_change(sweeps[-2][1], sweeps[-1][1]) < SLOW_SWEEP_CHANGE:
+            break
+        job = slow_sweep_job(system, 2.0 * sweeps[-1][0])
+        records.update(runner([job]))
+        jobs = jobs + [job]
     return assemble(system, spec, jobs, records, name=name, reference=reference)
+
+
+def slow_sweep_job(system, sweep_time: float) -> Job:
+    """A flow-curve sweep of ``sweep_time`` [s] from -X_max to +X_max (slower than the spec's)."""
+    stroke = system.main_stage.max_stroke
+    return Job(
+        f"flow|{sweep_time:.6g}",
+        _sampled(system, FLOW_SAMPLES_PER_SWEEP, sweep_time),
+        triangle_test(stroke, sweep_time),
+        "flow_slow",
+        {"sweep_time_s": float(sweep_time)},
+    )
+
+
+def _sweeps(system, jobs, records) -> list:
+    """[(sweep time [s], FlowCurve or None)] of every flow-curve sweep run, slowest last."""
+    out = []
+    for j in jobs:
+        if j.kind not in ("flow", "flow_slow"):
+            continue
+        rec = records.get(j.label)
+        fc = None
+        if rec is not None and rec.get("success") and rec.get("history") is not None:
+            h = rec["history"]
+            fc = flow_curve(h["t"], h["X_ref"], h["X"], system, j.test)
+        out.append((float(j.info.get("sweep_time_s", math.nan)), fc))
+    return sorted(out, key=lambda x: x[0])
+
+
+def _sweep_change(fast, slow) -> float:
+    """Largest relative change of hysteresis and threshold from the ``fast`` sweep to the
+    ``slow`` one (twice as long); inf when either is missing."""
+    if fast is None or slow is None:
+        return math.inf
+    ch = 0.0
+    for a, b in ((fast.hysteresis_pct, slow.hysteresis_pct), (fast.threshold_pct, slow.threshold_pct)):
+        if not (math.isfinite(a) and math.isfinite(b)):
+            return math.inf
+        ch = max(ch, abs(b - a) / max(abs(b), 1e-9))
+    return ch
 
 
 # ---- assembly -------------------------------------------------------------------------------
@@ -588,6 +644,18 @@ def assemble(
             }
         )
 
+    # hysteresis and threshold at the slowest sweep run (build_datasheet: slow enough that halving
+    # its rate changed them by less than SLOW_SWEEP_CHANGE, or the last doubling allowed)
+    sweeps = [(T, c) for T, c in _sweeps(system, jobs, records) if c is not None]
+    slow = {"sweep_time_s": spec.sweep_time_s, "fc": fc, "change": math.nan}
+    if sweeps:
+        T, c = sweeps[-1]
+        slow = {
+            "sweep_time_s": T,
+            "fc": c,
+            "change": _sweep_change(sweeps[-2][1], c) if len(sweeps) >= 2 else math.nan,
+        }
+
     # leakage curve: each position held after a ramp from rest (at the study's supply)
     leak_rows, q_rest = [], None
     for j in jobs:
@@ -683,8 +751,13 @@ def assemble(
             for row in amp_rows
             if row["resonance"]
         ],
-        "hysteresis_pct": fc.hysteresis_pct if fc else math.nan,
-        "threshold_pct": fc.threshold_pct if fc else math.nan,
+        "hysteresis_pct": slow["fc"].hysteresis_pct if slow["fc"] else math.nan,
+        "threshold_pct": slow["fc"].threshold_pct if slow["fc"] else math.nan,
+        "hysteresis_sweep_time_s": slow["sweep_time_s"],
+        "hysteresis_halving_change_pct": slow["change"] * 100.0,
+        "hysteresis_converged": bool(slow["change"] < SLOW_SWEEP_CHANGE),
+        "hysteresis_fast_sweep_pct": fc.hysteresis_pct if fc else math.nan,
+        "threshold_fast_sweep_pct": fc.threshold_pct if fc else math.nan,
         "q_null_lpm": q_null_valve,
         "q_null_pilot_lpm": q0["pilot"] * F["lpm"] if q0 else math.nan,
         "quiescent_flow_max_lpm": float(
@@ -828,12 +901,23 @@ def headline_table(summary: dict) -> pd.DataFrame:
         ("linearity error", summary["linearity_error_pct"], "% of rated flow", None),
         ("symmetry error", summary["symmetry_error_pct"], "%", None),
         (
-            f"hysteresis (sweep of {summary['flow_curve_sweep_time_s']:g} s over the stroke)",
+            f"hysteresis (slow sweep of {summary.get('hysteresis_sweep_time_s', math.nan):g} s over the stroke)",
             summary["hysteresis_pct"],
             "% of rated command",
             None,
         ),
-        ("threshold", summary["threshold_pct"], "% of rated command", None),
+        (
+            f"threshold (slow sweep of {summary.get('hysteresis_sweep_time_s', math.nan):g} s)",
+            summary["threshold_pct"],
+            "% of rated command",
+            None,
+        ),
+        (
+            f"hysteresis at the fast sweep of {summary['flow_curve_sweep_time_s']:g} s (the loop's following lag included)",
+            summary.get("hysteresis_fast_sweep_pct", math.nan),
+            "% of rated command",
+            None,
+        ),
         ("equivalent 2nd order: natural frequency", summary["transfer_function"]["f_n_Hz"], "Hz", None),
         ("equivalent 2nd order: damping ratio", summary["transfer_function"]["zeta"], "", None),
         ("equivalent 2nd order: dead time", summary["transfer_function"]["dead_time_ms"], "ms", None),
@@ -841,6 +925,14 @@ def headline_table(summary: dict) -> pd.DataFrame:
     if ref.get("supply_pressure_bar") is not None:
         rows.insert(0, ("supply pressure", summary["supply_pressure_bar"], "bar", ref["supply_pressure_bar"]))
     df = pd.DataFrame(rows, columns=["figure", "value", "unit", "reference"])
+    ch = summary.get("hysteresis_halving_change_pct", math.nan)
+    for fig in df["figure"]:
+        if fig.startswith(("hysteresis (slow", "threshold (slow")) and math.isfinite(ch):
+            notes[fig] = f"halving the sweep rate changed hysteresis and threshold by {ch:.1f} % at most" + (
+                ""
+                if summary.get("hysteresis_converged")
+                else f" (not yet below {SLOW_SWEEP_CHANGE * 100:g} %)"
+            )
     df["note"] = [
         _headline_note(fig, v, notes.get(fig, ""), summary) for fig, v in zip(df["figure"], df["value"])
     ]
