@@ -294,7 +294,10 @@ FAST_POINTS_MAX = 8
 #: changes both by less than this fraction (ISO 10770-1 measures them where the dynamics do not
 #: count): the sweep time is doubled from the spec's at most SLOW_SWEEP_DOUBLINGS times
 SLOW_SWEEP_CHANGE = 0.10
-SLOW_SWEEP_DOUBLINGS = 4
+#: (each doubling doubles the longest simulation of the sheet: 3 is up to 8 x the spec's sweep).
+#: In closed loop the PID hides the benders' hysteresis at slow rates, so the figure keeps falling
+#: (paper's design: 13.2, 9.6, 6.1, 3.7 % at 2, 4, 8, 16 s) and the sheet may say "not yet below"
+SLOW_SWEEP_DOUBLINGS = 3
 #: a resonance peak above this [dB] is flagged on the datasheet
 RESONANCE_FLAG_DB = 3.0
 #: the first-harmonic and the crossing-shift lag are both shown where they differ by more [deg]
