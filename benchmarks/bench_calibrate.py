@@ -1,12 +1,16 @@
-"""Calibration benchmark (issue 14): the shipped example (studies/calibration/paper_rig.toml), a
-four-parameter fit (filter N, Bouc-Wen alpha*d_v, amplifier xi and omega_n) to six tests with one
-held out, serial against 2 workers, with the number of full-model tests each needs.
+"""Calibration benchmark: the README's walkthrough (studies/calibration/paper_rig.toml, a
+four-parameter fit of filter N, Bouc-Wen alpha*d_v, amplifier xi and omega_n to six tests with
+one held out) on 2 workers, as ``explorer calibrate`` runs it, with the full-model tests each
+stage of the fit needs.
 
-Baseline, in the same process: the mean wall time of one simulation of each of the six tests,
-so the ratios say how much of the fit is simulation (1.0 = nothing but simulations, serially)
-and what two workers buy. Target of the issue: <= 60 s on 2 cores.
+Baseline, in the same process: the mean wall time of one simulation of each of the six tests.
+The ratio ``wall / (simulations x baseline / 2)`` says how much of the walkthrough is simulation
+on two workers (1.0 = nothing else, perfectly parallel), so it holds on a machine shared with
+other jobs; the wall time itself is the target's (<= 60 s on 2 cores, unshared).
+Before the smarter profiles and starts, the walkthrough needed 2192 simulations (126 s on an
+unshared machine); ``--serial`` also runs it on one worker.
 
-    python benchmarks/bench_calibrate.py [--quick]
+    python benchmarks/bench_calibrate.py [--quick] [--serial]
 """
 
 from __future__ import annotations
@@ -21,11 +25,14 @@ from explorer.inputs.study import load_study
 from explorer.physics.transient import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
+#: simulations the walkthrough needed before (multistart of 2, every profile point refitted)
+BEFORE_SIMULATIONS = 2192
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="one start, no profiles (a smoke run)")
+    ap.add_argument("--serial", action="store_true", help="also run on one worker")
     args = ap.parse_args()
     study = load_study(ROOT / "studies" / "paper.toml")
     spec = load_calibration(ROOT / "studies" / "calibration" / "paper_rig.toml", study)
@@ -40,19 +47,19 @@ def main() -> None:
     per_sim = (time.perf_counter() - t0) / (reps * len(spec.data.tests))
     print(f"baseline: one full-model test {per_sim * 1e3:.1f} ms (mean of the {len(spec.data.tests)} tests)")
     kw = {"starts": 1, "profile": "none"} if args.quick else {}
-    rows = []
-    for jobs in (1, 2):
+    for jobs in (1, 2) if args.serial else (2,):
         t0 = time.perf_counter()
         res = calibrate(study, spec, jobs=jobs, **kw)
         wall = time.perf_counter() - t0
-        rows.append((jobs, wall, res.n_simulations))
+        ideal = res.n_simulations * per_sim / jobs
         print(
-            f"jobs={jobs}: {wall:.1f} s, {res.n_simulations} full-model tests, "
-            f"{wall / (res.n_simulations * per_sim):.2f} x the serial simulation time"
+            f"jobs={jobs}: {wall:.1f} s, {res.n_simulations} full-model tests "
+            f"({BEFORE_SIMULATIONS} before: {BEFORE_SIMULATIONS / res.n_simulations:.2f} x fewer), "
+            f"{wall / ideal:.2f} x the ideal {ideal:.1f} s of {jobs} worker(s) at the baseline"
         )
-    (_, w1, _), (_, w2, _) = rows
-    print(f"2 workers: {w1 / w2:.2f} x faster than 1 (target: <= 60 s on 2 cores; measured {w2:.1f} s)")
-    for s in res.statements():
+        print("  by stage: " + ", ".join(f"{k} {v}" for k, v in res.simulations_by_stage.items()))
+    print(f"target: <= 60 s on 2 unshared cores; measured {wall:.1f} s (machine shared: see the ratio)")
+    for s in res.summary_lines():
         print(f"  {s}")
 
 
