@@ -114,10 +114,12 @@ MISFIT_REDUCED = 2.0
 #: undetermined parameters up to which the spread of the predictions is taken at every corner
 #: of their box (2^k points); above it at as many scrambled Sobol points
 _SPREAD_CORNERS_MAX = 3
-#: stopping rules of every least-squares solve: chi^2 is needed to about 1e-4 of itself (the
-#: profile threshold is 3.84) and the parameters to 1e-3 of their range (finer than the
-#: finite-difference step); scipy's defaults (1e-8) would spend most evaluations below the noise
-_TOLERANCES = {"ftol": 1e-4, "xtol": 1e-3, "gtol": 1e-6}
+#: stopping rules of every least-squares solve: chi^2 is needed to about 1e-3 of itself (the
+#: profile threshold is 3.84, a chi^2 of a few units moves by a few thousandths) and the
+#: parameters to 1e-2 of their range (half the finite-difference step: a finer step is below
+#: what the Jacobian resolves); scipy's defaults (1e-8) would spend most evaluations below the
+#: noise, and along an undetermined direction the solver would otherwise creep on
+_TOLERANCES = {"ftol": 1e-3, "xtol": 1e-2, "gtol": 1e-6}
 #: a profile point needs chi^2 only to a few hundredths (its threshold is 3.84 s^2), and each
 #: refit starts from its neighbour's solution: a few iterations at 1e-2
 _PROFILE_TOLERANCES = {"ftol": 1e-2, "xtol": 1e-2, "gtol": 1e-6}
@@ -506,10 +508,11 @@ def fit(
     # ---- profiles where the linear interval cannot be trusted
     delta = CHI2_95_1DOF * s2
     rows, profiles, box = [], {}, []
-    for j, u in enumerate(params):
+
+    def reliable_interval(j):
         lo_u, hi_u = u_best[j] - 1.96 * sd[j], u_best[j] + 1.96 * sd[j]
         at_bound = u_best[j] <= 1e-3 or u_best[j] >= 1 - 1e-3
-        reliable = (
+        ok = (
             not singular
             and math.isfinite(sd[j])
             and sd[j] > 0
@@ -517,7 +520,24 @@ def fit(
             and hi_u <= 1.0
             and not at_bound
         )
-        do_profile = profile == "all" or (profile == "auto" and not reliable)
+        return ok, lo_u, hi_u, at_bound
+
+    to_profile = [
+        j for j in range(p) if profile == "all" or (profile == "auto" and not reliable_interval(j)[0])
+    ]
+    # every profile's grid with the others held at the optimum, in one batch: the walks below
+    # start from these (an upper bound of the profile: a point below the threshold needs no
+    # refit), and one batch keeps both workers busy where point-by-point walks would not
+    held = []
+    for j in to_profile:
+        for g in np.linspace(0.0, 1.0, profile_points):
+            v = u_best.copy()
+            v[j] = float(g)
+            held.append(v)
+    prob.runs(held)
+    for j, u in enumerate(params):
+        reliable, lo_u, hi_u, at_bound = reliable_interval(j)
+        do_profile = j in to_profile
         method = "linearised"
         closed_lo, closed_hi = lo_u >= 0.0, hi_u <= 1.0
         if do_profile:
@@ -717,7 +737,8 @@ def _profile_point(prob: _Problem, u_start: np.ndarray, j: int, g: float, max_nf
         jac=lambda v: prob.jac(full(v), free),
         bounds=(0.0, 1.0),
         method="trf",
-        max_nfev=max(4, max_nfev // 6),
+        # warm-started from the neighbour's solution at a tolerance of 1e-2: a few iterations do
+        max_nfev=max(3, max_nfev // 10),
         **_PROFILE_TOLERANCES,
     )
     return float(sol.fun @ sol.fun), full(np.clip(sol.x, 0.0, 1.0))
