@@ -14,6 +14,7 @@ import importlib
 from explorer.analysis.designs import point as _designs
 from explorer.analysis.designs.point import Design, design_record, make_design, resolve_x0
 from explorer.analysis.survey.study_survey import StudyResult, rank_sweep, run_study
+from explorer.core.errors import StudyError
 from explorer.inputs.catalog import Catalog, load_catalog
 from explorer.inputs.study import Study, default_study, load_study, study_schema
 from explorer.physics.params import Bender
@@ -85,6 +86,22 @@ def evaluate(study, designs=None, *, A_r0=None, d=None, bender=None, x0=None):
     return table.evaluate_designs(study, designs, A_r0=A_r0, d=d, bender=bender, x0=x0)
 
 
+def _check_test_fits(study, test) -> None:
+    """StudyError, as ``explorer simulate --step/--amplitude`` gives, for a step or a sine
+    amplitude that is not > 0 and at most the study's stroke (the valve could never reach it)."""
+    X_max = study.main_stage.max_stroke
+    kind = getattr(test, "kind", None)
+    what = {"step": ("step", "the step"), "sine": ("amplitude", "the sine amplitude")}.get(kind)
+    if what is None:
+        return
+    v = float(getattr(test, what[0]))
+    if not 0 < v <= X_max * (1 + 1e-12):
+        raise StudyError(
+            f"{type(test).__name__}({what[0]}={v * 1e3:g} mm): {what[1]} must be > 0 and at most "
+            f"the stroke, {X_max * 1e3:g} mm"
+        )
+
+
 def simulate(study, design, test, **kw):
     """Run the full transient model on one design of ``study``.
 
@@ -98,6 +115,7 @@ def simulate(study, design, test, **kw):
     _, _, system = importlib.import_module("explorer.analysis.designs.full_model").design_system(
         study, design
     )
+    _check_test_fits(study, test)  # what `explorer simulate` refuses, refused here too
     if hasattr(test, "duration"):  # a grid too coarse or too long for the test: StudyError, with what works
         sol = study.solver
         importlib.import_module("explorer.physics.transient.grid").check_output_grid(

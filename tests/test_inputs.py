@@ -99,7 +99,7 @@ def test_units_convert(tmp_path):
 
 
 def test_defaults_are_the_paper(tmp_path):
-    s = explorer.load_study(write(tmp_path, ""))
+    s = explorer.load_study(write(tmp_path, "[main_stage]\n"))  # an empty file is refused
     ref = explorer.load_study(PAPER)
     assert s.main_stage == ref.main_stage and s.operating_point == ref.operating_point and s.oil == ref.oil
 

@@ -71,7 +71,7 @@ def run(args) -> int:
         confirm_top=0 if args.no_confirm else None,
     )
     s = res.study_result.summary()
-    print(f"study {study.name!r} ({study.source}), hash {study.content_hash()[:12]}")
+    say(f"study {study.name!r} ({study.source}), hash {study.content_hash()[:12]}")
     say(
         f"{s['points']} design points, {s['feasible']} feasible; violations: "
         + ", ".join(f"{k} {v}" for k, v in s["violations"].items())
@@ -79,7 +79,7 @@ def run(args) -> int:
     if not s["feasible"]:
         say(no_feasible_diagnosis(res.study_result, res.optimum))
     elif res.confirmed is None:
-        print(
+        say(
             f"top {min(study.ranking.top_k, s['feasible'])} designs "
             f"(Pareto front of {s['pareto_front']} on qvr_max and stroke margin):"
         )
@@ -87,7 +87,7 @@ def run(args) -> int:
     else:
         n_tests = len(res.tasks) // max(len(res.confirmed), 1)
         what = confirmed_what(res.confirmed["source"])
-        print(
+        say(
             f"confirmed {what} with {n_tests} full-model tests each "
             f"({res.computed} simulations run, {len(res.tasks) - res.computed} from the cache):"
         )
@@ -101,11 +101,12 @@ def run(args) -> int:
         )
     rec = res.recommendation  # one design to build, and why
     if rec and rec.get("design"):
-        say("recommendation: " + " ".join(rec["sentences"][:2]))
+        status = rec.get("status")  # "meets" / "no design meets", when the recommendation has it
+        say("recommendation" + (f" ({status})" if status else "") + ": " + " ".join(rec["sentences"][:2]))
         if rec.get("warning"):
             say("warning: " + rec["warning"])
     for name, path in res.files.items():
-        print(f"{name}: {path}")
+        say(f"{name}: {path}")
     say("timings: " + ", ".join(f"{k[:-2]} {v:.2f} s" for k, v in res.timings.items()))
     if not s["feasible"]:
         print(f"the study is valid but has no feasible design (exit status {EXIT_NO_FEASIBLE_DESIGN})")

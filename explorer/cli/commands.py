@@ -13,8 +13,10 @@ atomically (:mod:`explorer.core.io`), only once everything they hold has been co
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import sys
+import warnings
 
 from explorer.core.errors import (
     EXIT_INTERRUPTED,
@@ -23,6 +25,7 @@ from explorer.core.errors import (
     EXIT_SIMULATIONS_FAILED,
     EXIT_USER_ERROR,
     ExplorerError,
+    StudyWarning,
 )
 from explorer.core.interrupt import forget as forget_interrupt
 from explorer.core.interrupt import install as install_interrupt
@@ -82,6 +85,15 @@ def _command(argv) -> str | None:
     return next((a for a in argv if not a.startswith("-")), None)
 
 
+def _one_line_warning(command, message, category, filename, lineno, file=None, line=None) -> None:
+    """``explorer COMMAND: warning: ...`` on stderr (a study's implausible value; any other
+    warning, e.g. numpy's, by its message and kind only)."""
+    text = " ".join(str(message).split())
+    if not issubclass(category, StudyWarning):
+        text += f" ({category.__name__})"
+    print(f"explorer {command}: warning: {text}", file=sys.stderr if file is None else file)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     cmd = _command(argv)
@@ -89,7 +101,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     install_interrupt()  # Ctrl-C also during a compiled simulation (explorer.core.interrupt)
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            # a warning reaches the user as one line, never with a source path and code line
+            warnings.showwarning = functools.partial(_one_line_warning, args.command)
+            return int(args.func(args) or 0)
     except ExplorerError as exc:
         print(f"explorer {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR

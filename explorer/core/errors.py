@@ -7,6 +7,7 @@ __all__ = [
     "StudyError",
     "CatalogError",
     "UnitError",
+    "StudyWarning",
     "NoFeasibleDesign",
     "EXIT_OK",
     "EXIT_USER_ERROR",
@@ -45,6 +46,11 @@ class StudyError(ExplorerError, ValueError):
 
 class UnitError(StudyError):
     """A quantity has no unit, an unknown unit or the wrong dimension."""
+
+
+class StudyWarning(UserWarning):
+    """A study value that is allowed but far from any valve's (a unit typed wrong): the command
+    line prints it as one line naming the value."""
 
 
 class CatalogError(ExplorerError, KeyError):

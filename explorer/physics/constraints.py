@@ -158,19 +158,21 @@ class Stage:
 
     @property
     def A_r0_min(self) -> float:
-        """A_r0 below which there is no real operating point (p_r <= p_T) [m^2]."""
+        """A_r0 below which there is no real operating point (p_r <= p_T) [m^2]; NaN when no A_r0
+        gives one (the main stage needs more than p_P - p_T: no warning, callers test for it)."""
         ms, op, oil = self.main_stage, self.operating_point, self.oil
-        return float(
-            sm.A_r0_no_operating_point(
-                self.delta_F,
-                ms.max_velocity,
-                ms.A_s,
-                op.supply_pressure,
-                op.tank_pressure,
-                oil.density,
-                oil.discharge_coefficient,
+        with np.errstate(invalid="ignore"):
+            return float(
+                sm.A_r0_no_operating_point(
+                    self.delta_F,
+                    ms.max_velocity,
+                    ms.A_s,
+                    op.supply_pressure,
+                    op.tank_pressure,
+                    oil.density,
+                    oil.discharge_coefficient,
+                )
             )
-        )
 
     def ar0_quantities(self, A_r0):
         """p_l, p_r [Pa], qvr_max [m^3/s], h = x_max·d [m^2] and the operating flag, per A_r0."""

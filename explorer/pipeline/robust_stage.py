@@ -121,8 +121,8 @@ class RobustStage:
             requirements=requirements,
             references=refs,
             summary=rr.summary(),
+            required=self.study.ranking.min_yield is not None,  # "required" only when the study sets it
         )
-        self.recommendation["yield_required"] = self.study.ranking.min_yield is not None
         if self.study_result is not None:
             self.study_result.extras["recommended"] = self.recommendation["design"]
         return self.recommendation

@@ -23,9 +23,15 @@ def design_system(study, design):
     des = design if isinstance(design, Design) else make_design(study, **design)
     rec = evaluate(study, A_r0=des.A_r0, d=des.d, bender=des.bender, x0=des.x0)
     if rec["x_max_mm"] is None:
+        a_min = study.stage().A_r0_min
         raise StudyError(
             f"A_r0 = {des.A_r0 * 1e6:.6g} mm^2 has no operating point (p_r <= p_T): no x_max for "
-            f"the valve's upper stop; use A_r0 > {study.stage().A_r0_min * 1e6:.4g} mm^2"
+            "the valve's upper stop; "
+            + (
+                f"use A_r0 > {a_min * 1e6:.4g} mm^2"
+                if a_min == a_min  # NaN: no A_r0 has one with this main stage
+                else "no A_r0 has one: the main stage needs more pressure than p_S - p_T"
+            )
         )
     system = system_from_study(
         study, A_r0=des.A_r0, d=des.d, bender=des.bender, x0=des.x0, x_max=rec["x_max_mm"] * 1e-3

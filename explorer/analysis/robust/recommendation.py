@@ -47,12 +47,47 @@ def _f(v, fmt=".3g"):
     return format(v, fmt)
 
 
+def _sig(v, n: int = 3) -> str:
+    """``v`` to ``n`` significant figures, never in e-notation for a number a sentence quotes
+    (0.0231, 0.629, 12.3, 1230)."""
+    v = float(v)
+    if not math.isfinite(v):
+        return "n/a"
+    if v == 0:
+        return "0"
+    digits = n - 1 - math.floor(math.log10(abs(v)))
+    return f"{round(v, digits):.{max(digits, 0)}f}"
+
+
+def _pct(v, n: int = 3) -> str:
+    """A fraction as a percentage to ``n`` significant figures (45.3 %, 99.0 %, 0.100 %)."""
+    return f"{_sig(100 * float(v), n)} %"
+
+
+def _more_less(dv: float, unit: str, what: str, more="more", less="less") -> str:
+    """``"0.0231 L/min more pilot flow"`` for a difference, rounded."""
+    if dv == 0 or float(_sig(abs(dv), 2)) == 0:
+        return f"the same {what}"
+    return f"{_sig(abs(dv), 3)} {unit} {more if dv > 0 else less} {what}"
+
+
+def _yield_tie(a, b) -> float | None:
+    """The sampling error of the difference of two yields (hypot of their standard errors), or
+    None when a row has no standard error."""
+    sa, sb = _num(a.get("yield_se")), _num(b.get("yield_se"))
+    return None if sa is None or sb is None else math.hypot(sa, sb)
+
+
 def _num(v):
     try:
         v = float(v)
     except (TypeError, ValueError):
         return None
     return v if math.isfinite(v) else None
+
+
+def _pct_or_na(v) -> str:
+    return "n/a" if _num(v) is None else _pct(v)
 
 
 def _label(row) -> str:
@@ -215,10 +250,14 @@ def recommend(
     references=None,
     n_samples: int | None = None,
     summary: str = "",
+    required: bool = True,
 ) -> dict:
     """The recommendation record (JSON-ready) from the attributed candidates (rows of
     :func:`explorer.analysis.robust.selection.attribute`, optionally with ``confirmed_status`` and the full-model
-    metric columns) and the reference designs (same columns plus ``name``)."""
+    metric columns) and the reference designs (same columns plus ``name``).
+
+    ``required``: whether the study sets ``min_yield`` (a requirement of the run); else it is the
+    default target and the sentences call it that, never "required"."""
     rows = [r for _, r in candidates.iterrows()] if len(candidates) else []
     refs = [] if references is None else [r for _, r in references.iterrows()]
     if not rows:
@@ -242,6 +281,18 @@ def recommend(
         pool = [r for r, f in zip(rows, fails) if f == min(fails)]
     else:
         pool = rows
+    # what the design was chosen among, in words (the sentences name it and count it)
+    if passing:
+        among = f"the {len(pool)} distinct candidate{'s' if len(pool) != 1 else ''} that pass the full model"
+    elif confirmed_any:
+        among = f"the {len(pool)} distinct candidate{'s' if len(pool) != 1 else ''} failing fewest full-model checks"
+    else:
+        among = f"the {len(pool)} distinct candidate{'s' if len(pool) != 1 else ''} compared"
+    target = (
+        f"the required {_pct(min_yield)}"
+        if required
+        else f"the {_pct(min_yield)} target (a default: the study sets no min_yield)"
+    )
 
     def key_meet(r):
         return (float(r["qvr_max_lpm"]), -float(r["stroke_margin_p05_um"]))
@@ -263,39 +314,51 @@ def recommend(
     s = []
     s.append(f"Build {_label(best)}.")
     y, se = float(best["yield"]), _num(best.get("yield_se"))
-    ytxt = f"{y:.1%} of valves built to the declared tolerances meet every constraint" + (
-        f" ({S} quasi-random samples, ±{se:.1%})" if S and se is not None else ""
+    ytxt = f"{_pct(y)} of valves built to the declared tolerances meet every constraint" + (
+        f" ({S} quasi-random samples, ±{_pct(se, 2)})" if S and se is not None else ""
     )
     warning = None
     if meets:
-        s.append(f"{ytxt}, above the required {min_yield:.1%}.")
+        s.append(f"{ytxt}, above {target}.")
     else:
-        s.append(f"{ytxt}: below the required {min_yield:.1%}.")
+        s.append(f"{ytxt}: below {target}.")
         why = []
         if worst is not None:
             why.append(
                 f"the tolerance that costs most yield is the {worst['meaning']} ({worst['spread']}); "
-                f"without it the yield would be {_f(worst['yield_without'], '.1%')}"
+                f"without it the yield would be {_pct_or_na(worst['yield_without'])}"
             )
         if binding is not None:
             why.append(
                 f"the constraint that fails most often is {CONSTRAINT_TEXT[binding['constraint']]} "
-                f"({binding['fails_in']:.1%} of samples)"
+                f"({_pct(binding['fails_in'])} of samples)"
             )
         warning = (
-            f"No design of this study meets the yield of {min_yield:.1%}"
+            (
+                "No design of this study meets the yield"  # none of the whole ranking does
+                if not met
+                else f"None of {among} meets the yield"
+            )
+            + f" of {_pct(min_yield)}"
+            + (" the study requires" if required else " (a default target: the study sets no min_yield)")
             + (" (" + "; ".join(why) + ")" if why else "")
-            + "; the highest-yield design is recommended instead."
+            + f"; the one with the highest yield among {among} is recommended instead."
         )
         s.append(warning)
+        tie = _yield_tie(best, runner) if runner is not None else None
+        if tie is not None and abs(float(runner["yield"]) - float(best["yield"])) <= tie:
+            s.append(
+                f"Its yield and the runner-up's ({_pct(runner['yield'])}) differ by less than the sampling "
+                f"error (±{_pct(tie, 2)}): on yield the two are a tie."
+            )
     y0, ym = _num(best.get("yield_no_remnant")), _num(best.get("yield_remnant_max"))
     if y0 is not None and ym is not None:
         s.append(
             f"That yield checks the null leakage after motion with a hysteresis remnant of "
             f"{_f(best.get('remnant_V'), '.2g')} V (eq 24 after full 0-100 V drives, the Bouc-Wen "
             f"coefficients the paper does not print at their defaults); over their [unknowns] ranges the "
-            f"remnant reaches {_f(best.get('remnant_max_V'), '.2g')} V and the yield {ym:.1%}, and with no "
-            f"remnant it is {y0:.1%}: read the yield as that band, and the full model's null leakage after "
+            f"remnant reaches {_f(best.get('remnant_max_V'), '.2g')} V and the yield {_pct(ym)}, and with no "
+            f"remnant it is {_pct(y0)}: read the yield as that band, and the full model's null leakage after "
             f"the study's own tests (confirmed table) as what these tests leave."
         )
     s.append(
@@ -308,7 +371,7 @@ def recommend(
     xn = _num(best.get("x_null_um"))
     state = f"floating {xn:.2g} µm off its seat" if xn is not None and xn > 0 else "seated"
     s.append(
-        f"It draws {_f(best['qvr_max_lpm'], '.4g')} L/min of pilot flow at full spool speed; the simplified "
+        f"It draws {_f(best['qvr_max_lpm'], '.3g')} L/min of pilot flow at full spool speed; the simplified "
         f"model puts its null leakage after motion, with the remnant above, at {_f(best['q_null_lpm'], '.3g')} "
         f"L/min per valve ({state}"
         + (f"; {_f(qn95, '.3g')} L/min at the 95th percentile of the tolerances" if qn95 is not None else "")
@@ -333,32 +396,39 @@ def recommend(
         dq = float(runner["qvr_max_lpm"]) - float(best["qvr_max_lpm"])
         dm = float(runner["stroke_margin_p05_um"]) - float(best["stroke_margin_p05_um"])
         dy = float(runner["yield"]) - float(best["yield"])
+        tie = _yield_tie(best, runner)
+        if tie is not None and abs(dy) <= tie:
+            ytext = (
+                f"the same yield within the sampling error ({_pct(runner['yield'])} against "
+                f"{_pct(best['yield'])}, ±{_pct(tie, 2)})"
+            )
+        else:
+            ytext = f"{_more_less(dy * 100, 'points', 'yield', 'more', 'fewer')} ({_pct(runner['yield'])})"
         s.append(
-            f"The runner-up, {_label(runner)}, would trade {dq:+.4g} L/min of pilot flow for "
-            f"{dm:+.3g} µm of 5th-percentile stroke margin and {dy * 100:+.1f} points of yield "
-            f"({float(runner['yield']):.1%})."
+            f"The runner-up, {_label(runner)}, draws {_more_less(dq, 'L/min', 'pilot flow')}, has "
+            f"{_more_less(dm, 'µm', '5th-percentile stroke margin')} and {ytext}."
         )
     if binding is not None:
         s.append(
             f"What limits it: {CONSTRAINT_TEXT[binding['constraint']]}, which fails in "
-            f"{binding['fails_in']:.1%} of samples ({binding['fails_alone_in']:.1%} alone); "
-            f"{binding['how']} would raise the yield to {binding['yield_if_relaxed']:.1%}."
+            f"{_pct(binding['fails_in'])} of samples ({_pct(binding['fails_alone_in'])} alone); "
+            f"{binding['how']} would raise the yield to {_pct(binding['yield_if_relaxed'])}."
         )
     else:
         s.append("No constraint fails in any sample.")
     if worst is not None and meets:
         s.append(
             f"The tolerance that costs most yield is the {worst['meaning']} ({worst['spread']}): without it "
-            f"the yield would be {_f(worst['yield_without'], '.1%')}."
+            f"the yield would be {_pct_or_na(worst['yield_without'])}."
         )
     ref_out = []
     for r in refs:
         rec = _design(r) | {"name": r.get("name")}
         ref_out.append(rec)
         s.append(
-            f"Reference design {r.get('name')} ({_label(r)}): yield {float(r['yield']):.1%}, stroke margin "
+            f"Reference design {r.get('name')} ({_label(r)}): yield {_pct(r['yield'])}, stroke margin "
             f"{_f(r['stroke_margin_um'], '.3g')} µm nominal, {_f(r['stroke_margin_p05_um'], '.3g')} µm at the "
-            f"5th percentile, pilot flow {_f(r['qvr_max_lpm'], '.4g')} L/min"
+            f"5th percentile, pilot flow {_f(r['qvr_max_lpm'], '.3g')} L/min"
             + ("" if bool(r.get("feasible", True)) else f", nominally infeasible ({r.get('violated', '')})")
             + "."
         )
@@ -379,6 +449,8 @@ def recommend(
         "worst_tolerance": worst,
         "runner_up": _design(runner) if runner is not None else None,
         "reference_designs": ref_out,
+        "yield_required": bool(required),
+        "compared": len(pool),
         "rule": (
             "among the distinct candidates that pass the full model (when none does: those failing fewest "
             "checks; all when none was run), the lowest nominal pilot flow among those meeting min_yield, "

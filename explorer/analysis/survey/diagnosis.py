@@ -9,6 +9,8 @@ gives the pilot a real operating point (p_r > p_T, eqs 27-29).
 
 from __future__ import annotations
 
+import math
+
 from explorer.core.units import DISPLAY_FACTOR
 from explorer.physics.constraints import CONSTRAINT_MEANING
 
@@ -43,9 +45,15 @@ def no_feasible_diagnosis(result, optimum=None) -> str:
     if optimum is not None and not getattr(optimum, "feasible", True):
         opt_msg = str((getattr(optimum, "optimum", None) or {}).get("message", "")).strip()
     if "operating_point" in everywhere and "A_r0 must exceed" not in opt_msg:
-        a_min = study.stage().A_r0_min * DISPLAY_FACTOR["mm2"]
+        a_min = study.stage().A_r0_min * DISPLAY_FACTOR["mm2"]  # NaN: no A_r0 at all, said in words
         a_max = study.design_space.A_r0.max * DISPLAY_FACTOR["mm2"]
-        parts.append(f"A_r0 must exceed {a_min:.4g} mm² (the design space goes up to {a_max:.4g} mm²)")
+        if math.isfinite(a_min):
+            parts.append(f"A_r0 must exceed {a_min:.4g} mm² (the design space goes up to {a_max:.4g} mm²)")
+        else:
+            parts.append(
+                "no A_r0 gives an operating point: the main stage (velocity, damping, flow force, "
+                "spool end area) needs more pressure than p_S - p_T"
+            )
     if opt_msg:
         parts.append(f"optimiser: {opt_msg}")
     return (

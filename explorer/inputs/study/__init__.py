@@ -378,6 +378,10 @@ def load_study(path) -> Study:
         raise StudyError(
             f"{path}: not a study: arrays or tables nested more than {MAX_STUDY_DEPTH} levels deep"
         )
+    if not data:  # an empty file would silently be the paper's whole study
+        raise StudyError(
+            f"{path}: no table: a study needs at least [main_stage]; the paper's study is studies/paper.toml"
+        )
     return study_from_dict(data, str(path), p.resolve().parent)
 
 

@@ -521,10 +521,23 @@ def _schema() -> dict:
     }
 
 
+def _check_requirements(study, where: str) -> None:
+    """Every requirement names a test the study runs and a metric that test reports
+    (``rise_time_ms_at_2mm`` on a 1 mm stroke, ``rise_time_ms_at_50Hz``): an error when the
+    study is loaded, in every command, not only when a run confirms designs. A study whose tests
+    do not fit its stroke loads (commands that run no test work) and fails where tests run."""
+    try:
+        tests = resolve_tests(study)
+    except StudyError:
+        return
+    study_requirements(study, tests)
+
+
 SECTION = Section(
     "requirements",
     lambda t, ctx: parse_requirements(t, ctx.where),
     Requirements,
     lambda r: r.to_dict(),
     _schema,
+    _check_requirements,
 )
