@@ -233,7 +233,9 @@ def test_top_k_marked_and_chosen_design_highlighted(study, result, feas):
     top = result.top
     marks = [t for t in feas.data if (t.name or "").startswith(f"top {len(top)} designs")]
     assert sum(len(t.x) for t in marks) == len(top)
-    star = [t for t in feas.data if t.name == "chosen design"]
+    star = [
+        t for t in feas.data if t.name == "nominal best of the sweep (rank 1)"
+    ]  # no run: no recommendation
     best = result.ranked.iloc[0]
     assert star and all(
         t.x[0] == pytest.approx(best.A_r0_mm2) and t.y[0] == pytest.approx(best.d_mm) for t in star

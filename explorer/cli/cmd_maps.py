@@ -22,12 +22,31 @@ def add_arguments(mp) -> None:
     )
 
 
+def run_recommendation(out: Path, study) -> dict | None:
+    """The recommended design of a run of this same study (``study.json`` with its content hash)
+    written into ``out``, or None."""
+    import json
+
+    try:
+        made = json.loads((out / "study.json").read_text(encoding="utf-8"))
+        rec = json.loads((out / "recommendation.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(made, dict) or made.get("hash") != study.content_hash() or not isinstance(rec, dict):
+        return None
+    design = rec.get("design")
+    return design if isinstance(design, dict) and {"A_r0_mm2", "d_mm", "bender"} <= design.keys() else None
+
+
 def run(args) -> int:
     study = load_study(args.study)
     out = Path(args.out) if args.out else Path("results") / study.name
     # a file given as --out (or under one): the one-line user error, before any work
     prepare_output_dir(out, "--out")
     result = run_study(study)
+    rec = run_recommendation(out, study)
+    if rec is not None:  # the run's recommended design in this folder: the same star as its report
+        result.extras["recommended"] = rec
     for path in write_maps(study, out, result):
         print(f"maps: {path}")
     if args.png:

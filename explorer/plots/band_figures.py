@@ -32,12 +32,20 @@ _LINE = "#2ca02c"
 _DEMAND = "#7f7f7f"
 
 
+def _panel_title(label: str) -> str:
+    """A panel's title from its test label: "0.5mm step", "50Hz sine"."""
+    return f"{label} sine" if str(label).endswith("Hz") else f"{label} step"
+
+
 def band_figure(result, title: str = "", steps: dict | None = None) -> go.Figure:
     """Figure of :class:`explorer.analysis.control.bands.BandResult` ``result``: one panel per step test with an
     envelope. ``steps``: label -> step [m] for the demand line (optional)."""
     labels = [lab for lab in result.envelopes]
     fig = make_subplots(
-        rows=1, cols=max(len(labels), 1), subplot_titles=[f"{lab} step" for lab in labels], shared_yaxes=False
+        rows=1,
+        cols=max(len(labels), 1),
+        subplot_titles=[_panel_title(lab) for lab in labels],
+        shared_yaxes=False,
     )
     for j, lab in enumerate(labels, start=1):
         env = result.envelopes[lab]

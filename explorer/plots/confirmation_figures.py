@@ -238,10 +238,11 @@ def confirmation_figure_dict(
     layout.update(
         template=_template(),
         title={"text": title, "x": 0.01, "xanchor": "left"},
-        height=170 + 210 * n,
+        height=240 + 210 * n,
         hovermode="closest",
-        margin={"l": 70, "r": 30, "t": 80, "b": 50},
-        legend={"orientation": "h", "y": 1.0, "yanchor": "bottom", "x": 0.3},
+        margin={"l": 70, "r": 30, "t": 150, "b": 50},
+        # above the first panel's title (at the top of its plot area), below the figure's title
+        legend={"orientation": "h", "y": 1.0 + 34.0 / (40 + 210 * n), "yanchor": "bottom", "x": 0.0},
         shapes=shapes,
         annotations=notes,
     )

@@ -222,6 +222,19 @@ def x_max_map(study, *, d=None, A_r0=None, x0_rule: str | None = None) -> go.Fig
                     f"<br>(L_max {_fmt('x_max', b.L_max)}, x0 {_fmt('x0', x0[j])})<extra></extra>",
                 )
             )
+    for j, dj in enumerate(D):  # the key of the dash styles: which d each dashed line is for
+        fig.add_trace(
+            go.Scatter(
+                x=[None],
+                y=[None],
+                mode="lines",
+                legendgroup="limit-key",
+                name=f"{dashes[j % len(dashes)]}: L_max − x0 at d = {_fmt('d', dj)}",
+                meta={"role": "limit-key", "d_mm": float(to_display("d", dj))},
+                line={"dash": dashes[j % len(dashes)], "color": "#555555", "width": 1.3},
+                hoverinfo="skip",
+            )
+        )
     top = max(limits + finite_min + [0.0])
     fig.update_layout(
         **base_layout(
@@ -570,10 +583,13 @@ def feasibility_map(
     xa, yd = to_display("A_r0", A), to_display("d", D)
     benders = list(study.benders)
 
+    star = "chosen design"
     if chosen is None and result is not None and len(result.ranked):
-        # the run's recommendation when there is one, else the best ranked design
+        # the run's recommendation when there is one, else the sweep's nominal best, named as that
         chosen = getattr(result, "extras", {}).get("recommended")
-        chosen = result.ranked.iloc[0] if chosen is None else chosen
+        star = "recommended design"
+        if chosen is None:
+            chosen, star = result.ranked.iloc[0], "nominal best of the sweep (rank 1)"
     refs = getattr(result, "extras", {}).get("references") if result is not None else None
     point = _design_point(chosen) if chosen is not False else None
     top = result.top if result is not None else None
@@ -658,7 +674,7 @@ def feasibility_map(
                             text=[str(r) for r in t["rank"]],
                             textposition="top center",
                             textfont={"size": 10},
-                            name=f"top {len(top)} designs (ranked)",
+                            name=f"top {len(top)} designs of the sweep (nominal rank)",
                             marker={
                                 "symbol": "circle-open",
                                 "size": 11,
@@ -706,14 +722,14 @@ def feasibility_map(
                         x=[to_display("A_r0", point[0])],
                         y=[to_display("d", point[1])],
                         mode="markers",
-                        name="chosen design",
+                        name=star,
                         marker={
                             "symbol": "star",
                             "size": 20,
                             "color": "#ffd400",
                             "line": {"width": 1.5, "color": "#000000"},
                         },
-                        hovertemplate=f"chosen: {point[3]}<extra></extra>",
+                        hovertemplate=f"{star}: {point[3]}<extra></extra>",
                         visible=False,
                     )
                 )

@@ -4,16 +4,20 @@ A page embeds plotly.js once, gzip-compressed and base64-encoded (1.9 MB instead
 each figure's JSON the same way; a small script at the end of the page inflates them with the
 browser's own ``DecompressionStream`` (Chrome/Edge 80+, Firefox 113+, Safari 16.4+) and draws
 the figures one after the other, in page order, letting the browser paint between two figures,
-so the first plot shows while the others are still being drawn. Nothing is fetched: the page
+so the first plot shows while the others are still being drawn. Rendering is lazy by section:
+the figures on the first screen are drawn first, then any figure the reader scrolls to (an
+``IntersectionObserver``), the others in page order meanwhile; a drawn figure's ``<div>`` gets
+``data-drawn="1"``. Nothing is fetched: the page
 works offline, from a file or a mail attachment. A figure written by plotly's own ``to_html``
 (``include_plotlyjs=False``) inside the body works too: its inline script is packed the same way
 and run by the loader in page order (and a stand-in ``Plotly`` in the head queues any drawing call
 made before plotly.js is in).
 
 The script records its times (``performance.now()``, ms since navigation start) in
-``window.explorerTimes`` (``plotly_ms``, ``first_plot_ms``, ``figures_ms``, ``all_plots_ms``) and resolves the
-promise ``window.explorerReady`` when every figure is drawn and ``window.explorerFirstPlot`` when
-the first one is (the browser tests wait on them).
+``window.explorerTimes`` (``plotly_ms``, ``first_plot_ms``, ``first_screen_ms``, ``figures_ms``, ``order``,
+``all_plots_ms``) and resolves the promise ``window.explorerReady`` when every figure is drawn,
+``window.explorerFirstPlot`` when the first one is and ``window.explorerFirstScreen`` when those on the
+first screen are (the browser tests wait on them).
 """
 
 from __future__ import annotations
@@ -65,25 +69,69 @@ LOADER_JS = r"""
 (function () {
   "use strict";
   var times = window.explorerTimes = {};
-  var firstDrawn;
+  var firstDrawn, screenDrawn;
   window.explorerFirstPlot = new Promise(function (r) { firstDrawn = r; });
+  window.explorerFirstScreen = new Promise(function (r) { screenDrawn = r; });
   function inflate(b64) {
     var bin = atob(b64.trim()), n = bin.length, u = new Uint8Array(n);
     for (var i = 0; i < n; i++) u[i] = bin.charCodeAt(i);
     var stream = new Blob([u]).stream().pipeThrough(new DecompressionStream("gzip"));
     return new Response(stream).text();
   }
-  // a macrotask between two figures: the browser lays out and paints what is drawn so far
+  // a macrotask between two figures: the browser lays out, paints and scrolls meanwhile
   function paint() { return new Promise(function (r) { setTimeout(r, 0); }); }
   function fail(msg) {
     document.querySelectorAll(".plotly-graph-div").forEach(function (gd) {
       gd.textContent = msg; gd.style.height = "auto"; gd.style.color = "#a00";
     });
   }
+  // the element that holds a figure on the page (what the reader scrolls to)
+  function holder(spec) {
+    if (spec.classList.contains("explorer-figure")) return document.getElementById(spec.getAttribute("data-div"));
+    return spec.parentNode || spec;
+  }
+  function onScreen(el) {
+    var r = el.getBoundingClientRect();
+    return r.bottom > 0 && r.top < (window.innerHeight || document.documentElement.clientHeight);
+  }
+  async function draw(spec) {
+    if (spec.classList.contains("explorer-inline")) {
+      // a packed inline script of plotly's to_html: run it, wait for the figures it draws
+      var code = await inflate(spec.textContent), pending = [], real = Plotly.newPlot;
+      Plotly.newPlot = function () { var p = real.apply(Plotly, arguments); pending.push(p); return p; };
+      try {
+        var s = document.createElement("script");
+        s.textContent = code;
+        spec.parentNode.insertBefore(s, spec);
+      } finally { Plotly.newPlot = real; }
+      await Promise.all(pending);
+    } else {
+      var fig = JSON.parse(await inflate(spec.textContent));
+      var gd = document.getElementById(spec.getAttribute("data-div"));
+      await Plotly.newPlot(gd, fig.data, fig.layout || {}, fig.config || {});
+      gd.setAttribute("data-drawn", "1");
+    }
+  }
   window.explorerReady = (async function () {
     if (typeof DecompressionStream === "undefined") {
       fail("This page needs a browser with DecompressionStream (Chrome/Edge 80+, Firefox 113+, Safari 16.4+).");
       throw new Error("DecompressionStream is not available");
+    }
+    var specs = Array.prototype.slice.call(document.querySelectorAll("script.explorer-figure, script.explorer-inline"));
+    var done = specs.map(function () { return false; });
+    // lazy rendering by section: the figures on screen first, then the one scrolled to, the
+    // others in page order while the reader reads (each figure a task of its own)
+    var holders = specs.map(holder);
+    var wanted = holders.map(onScreen);
+    var firstScreen = wanted.slice();
+    if (!firstScreen.some(Boolean)) { times.first_screen_ms = performance.now(); screenDrawn(times.first_screen_ms); }
+    if ("IntersectionObserver" in window) {
+      var io = new IntersectionObserver(function (entries) {
+        entries.forEach(function (e) {
+          if (e.isIntersecting) { var k = holders.indexOf(e.target); if (k >= 0) wanted[k] = true; }
+        });
+      }, {rootMargin: "300px 0px"});
+      holders.forEach(function (h) { io.observe(h); });
     }
     if (!window.Plotly || window.Plotly.__explorerShim) {
       var code = await inflate(document.getElementById("explorer-plotlyjs").textContent);
@@ -92,32 +140,27 @@ LOADER_JS = r"""
       document.head.appendChild(s);
     }
     times.plotly_ms = performance.now();
-    var specs = document.querySelectorAll("script.explorer-figure, script.explorer-inline");
     times.figures_ms = [];
-    for (var i = 0; i < specs.length; i++) {
-      if (specs[i].classList.contains("explorer-inline")) {
-        // a packed inline script of plotly's to_html: run it, wait for the figures it draws
-        var code = await inflate(specs[i].textContent), pending = [], real = Plotly.newPlot;
-        Plotly.newPlot = function () { var p = real.apply(Plotly, arguments); pending.push(p); return p; };
-        try {
-          var s = document.createElement("script");
-          s.textContent = code;
-          specs[i].parentNode.insertBefore(s, specs[i]);
-        } finally { Plotly.newPlot = real; }
-        await Promise.all(pending);
-      } else {
-        var fig = JSON.parse(await inflate(specs[i].textContent));
-        var gd = document.getElementById(specs[i].getAttribute("data-div"));
-        await Plotly.newPlot(gd, fig.data, fig.layout || {}, fig.config || {});
-      }
+    times.order = [];
+    for (var n = 0; n < specs.length; n++) {
+      var i = -1;
+      for (var k = 0; k < specs.length; k++) if (!done[k] && wanted[k]) { i = k; break; }
+      if (i < 0) for (var k2 = 0; k2 < specs.length; k2++) if (!done[k2]) { i = k2; break; }
+      await draw(specs[i]);
+      done[i] = true;
       await paint();
       times.figures_ms.push(performance.now());
-      if (i === 0) { times.first_plot_ms = performance.now(); firstDrawn(times.first_plot_ms); }
+      times.order.push(i);
+      if (n === 0) { times.first_plot_ms = performance.now(); firstDrawn(times.first_plot_ms); }
+      if (times.first_screen_ms === undefined && firstScreen.every(function (w, j) { return !w || done[j]; })) {
+        times.first_screen_ms = performance.now(); screenDrawn(times.first_screen_ms);
+      }
     }
+    if (io) io.disconnect();
     // figures written by plotly's own to_html (an inline Plotly.newPlot) queued on the shim
     var queued = window.__explorerQueued || [];
-    for (var k = 0; k < queued.length; k++) {
-      try { await Plotly.newPlot.apply(null, queued[k][0]); queued[k][1](); } catch (e) { queued[k][2](e); throw e; }
+    for (var q = 0; q < queued.length; q++) {
+      try { await Plotly.newPlot.apply(null, queued[q][0]); queued[q][1](); } catch (e) { queued[q][2](e); throw e; }
       await paint();
     }
     times.all_plots_ms = performance.now();

@@ -29,12 +29,17 @@ __all__ = [
     "figure_div",
     "write_pngs",
     "RANKED_COLUMNS",
+    "ranked_view",
+    "key_columns",
     "KaleidoUnavailable",
 ]
 
 #: columns of the ranked table in the report (those present)
 RANKED_COLUMNS = [
+    "robust_order",
     "rank",
+    "full_model",
+    "yield",
     "pareto_rank",
     "bender",
     "A_r0_mm2",
@@ -50,6 +55,33 @@ RANKED_COLUMNS = [
     "p_r_bar",
 ]
 
+#: a wide table shows at most this many columns; the others are in a collapsible part (and the CSV)
+MAX_KEY_COLUMNS = 15
+
+#: the columns a wide table shows first, those present, in this order (then its own first ones)
+KEY_COLUMNS = [
+    "recommended",
+    "robust_order",
+    "rank",
+    "source",
+    "name",
+    "bender",
+    "A_r0_mm2",
+    "d_mm",
+    "x0_mm",
+    "confirmed_status",
+    "full_model",
+    "yield",
+    "n_met",
+    "n_requirements",
+    "failed_requirements",
+    "tuning",
+    "robust_status",
+    "qvr_max_lpm",
+    "stroke_margin_um",
+    "q_null_lpm",
+]
+
 _CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 0 auto; max-width: 1250px;
        padding: 0 20px 40px; color: #1a1a1a; }
@@ -58,7 +90,13 @@ nav a { margin-right: 14px; } .meta { color: #555; }
 table.data { border-collapse: collapse; font-size: 0.85em; margin: 8px 0 18px; }
 table.data th, table.data td { border: 1px solid #ddd; padding: 3px 7px; text-align: right; }
 table.data th { background: #f3f3f3; } table.data td:first-child, table.data th:first-child { text-align: left; }
+/* one line a row: a long text cell is cut (the CSV has it whole), never a row taller than its content */
+table.data td, table.data th { white-space: nowrap; max-width: 24em; overflow: hidden; text-overflow: ellipsis; }
 .scroll { overflow-x: auto; } .figure { margin: 10px 0 28px; } .note { color: #555; font-size: 0.9em; }
+.answer { border: 1px solid #ccc; border-radius: 6px; padding: 4px 14px; margin: 8px 0; background: #fafafa; }
+.answer .status { font-size: 1.25em; margin: 6px 0; } .status-ok { color: #1a7f37; } .status-no { color: #b42318; }
+.answer .checks { margin: 4px 0; padding-left: 20px; } .answer .checks li { display: inline-block; margin-right: 18px; }
+.answer .warn { border-left: 4px solid #d62728; padding-left: 8px; } details > summary { cursor: pointer; color: #333; }
 """
 
 
@@ -72,14 +110,61 @@ def figure_div(fig: go.Figure, div_id: str) -> str:
     return figure_block(fig, div_id)
 
 
-def _table_html(frame, *, max_rows: int | None = None) -> str:
-    """A pandas table as an HTML table (numbers to 4 significant digits)."""
-    if max_rows is not None:
-        frame = frame.head(max_rows)
+def _html_table(frame) -> str:
     table = frame.to_html(
         index=False, classes="data", border=0, na_rep="–", escape=True, float_format=lambda v: f"{v:.4g}"
     )
     return f'<div class="scroll">{table}</div>'
+
+
+def key_columns(columns, limit: int = MAX_KEY_COLUMNS) -> list:
+    """At most ``limit`` columns of a table to show: those of :data:`KEY_COLUMNS` it has, then its
+    own first ones."""
+    cols = list(columns)
+    key = [c for c in KEY_COLUMNS if c in cols][:limit]
+    key += [c for c in cols if c not in key][: limit - len(key)]
+    return [c for c in cols if c in key]
+
+
+def _table_html(frame, *, max_rows: int | None = None) -> str:
+    """A pandas table as an HTML table (numbers to 4 significant digits): at most
+    :data:`MAX_KEY_COLUMNS` columns, the others in a collapsible part (all are in the CSV)."""
+    if max_rows is not None:
+        frame = frame.head(max_rows)
+    if len(frame.columns) <= MAX_KEY_COLUMNS:
+        return _html_table(frame)
+    key = key_columns(frame.columns)
+    ids = [c for c in ("rank", "name", "bender") if c in frame.columns]
+    rest = ids + [c for c in frame.columns if c not in key]
+    return (
+        _html_table(frame[key])
+        + f"<details><summary>the other {len(frame.columns) - len(key)} columns</summary>"
+        + _html_table(frame[rest])
+        + "</details>"
+    )
+
+
+def ranked_view(result, confirmed=None):
+    """The ranked table as the report shows it: the robust ranking's order when the run made
+    one (``robust_order`` 1 is its first; then the other rows in sweep order), with each
+    design's full-model status (``full_model``: pass / fail / ... / not confirmed)."""
+    ranked = result.ranked
+    robust = getattr(result, "extras", {}).get("robust")
+    order = list(robust.ranking.table["rank"]) if robust is not None and len(robust.ranking.table) else []
+    if order:
+        pos = {int(r): i + 1 for i, r in enumerate(order)}
+        view = ranked.copy()
+        view.insert(0, "robust_order", [pos.get(int(r)) for r in view["rank"]])
+        view = view.sort_values("robust_order", kind="stable", na_position="last")
+        view["robust_order"] = view["robust_order"].astype("Int64")
+    else:
+        view = ranked
+    if confirmed is not None and len(confirmed) and "confirmed_status" in confirmed.columns:
+        sweep = confirmed[confirmed["source"] == "sweep"] if "source" in confirmed.columns else confirmed
+        status = dict(zip(sweep["rank"], sweep["confirmed_status"]))
+        view = view.copy()
+        view["full_model"] = [status.get(r, "not confirmed") for r in view["rank"]]
+    return view[[c for c in RANKED_COLUMNS if c in view.columns]]
 
 
 def render_page(title: str, blocks: list, *, subtitle: str = "") -> str:
@@ -217,18 +302,28 @@ def write_report(
     """
     study = result.study
     top_k = study.ranking.top_k
-    ranked = result.ranked[[c for c in RANKED_COLUMNS if c in result.ranked.columns]]
-    blocks = [*((str(h), c) for h, c in first_blocks), ("Summary", _summary_html(result))]
+    ranked = ranked_view(result, confirmed)
+    blocks = [*((str(h), c) for h, c in first_blocks)]
     if len(ranked):
+        robust = "robust_order" in ranked.columns
         blocks.append(
             (
-                f"Ranked designs (top {min(top_k, len(ranked))} of {len(ranked)})",
-                _table_html(ranked, max_rows=top_k),
+                f"Ranked designs ({'the robust ranking, ' if robust else ''}top {min(top_k, len(ranked))} "
+                f"of {len(ranked)})",
+                _table_html(ranked, max_rows=top_k)
+                + (
+                    '<p class="note">The robust ranking: the designs whose yield under [tolerances] meets '
+                    "min_yield, by Pareto layer on nominal pilot flow and 5th-percentile stroke margin; rank "
+                    "is the sweep's nominal rank; full_model: the confirmation's verdict.</p>"
+                    if robust
+                    else ""
+                ),
             )
         )
     else:
         # no ranking is claimed: why the design space holds no feasible design
         blocks.append(("No feasible design", f"<p>{html.escape(no_feasible_diagnosis(result))}.</p>"))
+    blocks.append(("Summary", _summary_html(result)))
     if confirmed is not None:
         blocks.append(("Confirmed designs (full model)", _table_html(confirmed)))
     for title, table in (extra_tables or {}).items():

@@ -54,7 +54,7 @@ def test_required_only_when_the_study_sets_min_yield():
     assert "required" not in free["text"] and "target" in free["text"] and "sets no min_yield" in free["text"]
     assert free["yield_required"] is False
     given = recommend(_two(), min_yield=0.99, met=False, required=True, n_samples=1024)
-    assert "required 99.0 %" in given["text"] and "target" not in given["text"]
+    assert "required 99.0%" in given["text"] and "target" not in given["text"]
     assert given["yield_required"] is True
 
 
@@ -90,7 +90,7 @@ def test_numbers_are_rounded_and_the_trade_reads_in_words():
     # 1.22307 - 1.2 = 0.02307 L/min more; 2.371 - 3.0 = -0.629 µm; +20 points of yield
     assert "0.0231 L/min more pilot flow" in runner
     assert "0.629 µm less 5th-percentile stroke margin" in runner
-    assert "20.0 points more yield" in runner and "(60.0 %)" in runner
+    assert "20.0 points more yield" in runner and "(60.0%)" in runner
     assert not re.search(r"[−+]\d", runner)  # no signed numbers
     # no number of more than 3 significant figures outside the design's coordinates (A_r0, d, x0)
     for s in rec["sentences"]:

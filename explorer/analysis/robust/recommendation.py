@@ -60,8 +60,8 @@ def _sig(v, n: int = 3) -> str:
 
 
 def _pct(v, n: int = 3) -> str:
-    """A fraction as a percentage to ``n`` significant figures (45.3 %, 99.0 %, 0.100 %)."""
-    return f"{_sig(100 * float(v), n)} %"
+    """A fraction as a percentage to ``n`` significant figures (45.3%, 99.0%, 0.100%)."""
+    return f"{_sig(100 * float(v), n)}%"
 
 
 def _more_less(dv: float, unit: str, what: str, more="more", less="less") -> str:

@@ -55,8 +55,8 @@ def band_report_sections(res) -> tuple[dict, list]:
         if br is None or not br.envelopes:
             continue
         title = (
-            f"rank {row.rank} {row.bender} A_r0={row.A_r0_mm2:.4g} mm² d={row.d_mm:.4g} mm: step responses "
-            f"over the unknowns"
+            f"rank {row.rank} {row.bender} A_r0={row.A_r0_mm2:.4g} mm² d={row.d_mm:.4g} mm: responses "
+            f"to every test over the unknowns"
         )
         blocks.append((title, band_figure(br, title=title, steps=steps)))
     return tables, blocks
