@@ -191,7 +191,9 @@ def render_page(title: str, blocks: list, *, subtitle: str = "") -> str:
     head = f"<h1>{html.escape(title)}</h1>\n" + (f'<p class="meta">{subtitle}</p>\n' if subtitle else "")
     # plotly.js once for every figure of the page, packed, and the loader that draws the figures in
     # order (explorer.plots.page: works offline, the first plot shows while the others draw)
-    return page_html(title, head + f"<nav>{' '.join(nav)}</nav>\n" + "\n".join(body), css=_CSS)
+    # the contents folded: the first screen is the first section (the report's answer), not a list
+    toc = f"<nav><details><summary>Contents ({len(nav)} sections)</summary>{' '.join(nav)}</details></nav>\n"
+    return page_html(title, head + toc + "\n".join(body), css=_CSS)
 
 
 def _write(path: Path, text: str) -> Path:
