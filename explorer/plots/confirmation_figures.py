@@ -271,7 +271,7 @@ def _fmt(value) -> str:
         return "yes" if value else "no"
     if isinstance(value, (int, float, np.floating, np.integer)):
         v = float(value)
-        return "NaN" if math.isnan(v) else f"{v:.4g}"
+        return "–" if math.isnan(v) else f"{v:.4g}"  # no value: the cell's verdict says why
     return html.escape(str(value))
 
 
@@ -388,7 +388,7 @@ def confirmation_section_html(
                 for r in requirements
             )
             parts.append(
-                "<p>Requirements in force (a NaN metric — set point never reached, never settled — "
+                "<p>Requirements in force (a metric with no value, –: set point never reached, never settled, "
                 "fails its requirement; <b>pass</b> means every one was evaluated and met):</p>"
                 '<div class="scroll"><table class="data"><tr><th>metric</th><th>bound</th><th>tests</th>'
                 f"<th>origin</th><th>reason</th></tr>{rows}</table></div>"

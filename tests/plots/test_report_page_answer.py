@@ -139,3 +139,24 @@ def test_the_ranked_view_is_the_robust_order_with_the_full_model_status():
     assert list(view["rank"]) == [3, 1, 2, 4] and list(view["robust_order"].iloc[:2]) == [1, 2]
     assert list(view["full_model"]) == ["pass", "not confirmed", "not confirmed", "not confirmed"]
     assert np.all(pd.isna(view["robust_order"].iloc[2:]))
+
+
+def test_the_confirmation_legend_sits_above_the_first_panels_title():
+    from explorer.plots.confirmation_figures import confirmation_figure_dict
+
+    t = np.linspace(0, 50, 200)
+    frame = {"t_ms": t, "X_ref_mm": np.where(t > 5, 0.5, 0.0), "X_mm": np.where(t > 6, 0.5, 0.0)}
+    tests = [
+        {"label": "0.5mm", "kind": "step", "frame": frame, "step_mm": 0.5, "holds_ms": [(5, 25)]},
+        {"label": "50Hz", "kind": "sine", "frame": frame, "analysed_ms": (10, 50)},
+    ]
+    fig = confirmation_figure_dict(tests, "every test")
+    lay = fig["layout"]
+    plot_px = lay["height"] - lay["margin"]["t"] - lay["margin"]["b"]
+    # the first panel's title: an annotation anchored at its bottom on the top of the plot area
+    titles = [a for a in lay.get("annotations", []) if a.get("yanchor") == "bottom"]
+    top_title = max(a["y"] for a in titles)
+    gap_px = (lay["legend"]["y"] - top_title) * plot_px
+    assert lay["legend"]["yanchor"] == "bottom" and gap_px >= 24  # a 14 px title fits below the legend
+    # and the legend stays inside the top margin (below the figure's own title)
+    assert (lay["legend"]["y"] - 1.0) * plot_px < lay["margin"]["t"] - 60
