@@ -113,8 +113,8 @@ class RobustStage:
             requirements=requirements,
             references=refs,
             summary=rr.summary(),
+            required=self.study.ranking.min_yield is not None,  # "required" only when the study sets it
         )
-        self.recommendation["yield_required"] = self.study.ranking.min_yield is not None
         return self.recommendation
 
     def write(self, out_dir, confirmed, requirements) -> dict:

@@ -249,10 +249,11 @@ def confirmation_figure_dict(
     layout.update(
         template=_template(),
         title={"text": title, "x": 0.01, "xanchor": "left"},
-        height=170 + 210 * n,
+        height=240 + 210 * n,
         hovermode="closest",
-        margin={"l": 70, "r": 30, "t": 80, "b": 50},
-        legend={"orientation": "h", "y": 1.0, "yanchor": "bottom", "x": 0.3},
+        margin={"l": 70, "r": 30, "t": 150, "b": 50},
+        # above the first panel's title (at the top of its plot area), below the figure's title
+        legend={"orientation": "h", "y": 1.0 + 34.0 / (40 + 210 * n), "yanchor": "bottom", "x": 0.0},
         shapes=shapes,
         annotations=notes,
     )
@@ -281,7 +282,7 @@ def _fmt(value) -> str:
         return "yes" if value else "no"
     if isinstance(value, (int, float, np.floating, np.integer)):
         v = float(value)
-        return "NaN" if math.isnan(v) else f"{v:.4g}"
+        return "–" if math.isnan(v) else f"{v:.4g}"  # no value: the cell's verdict says why
     return html.escape(str(value))
 
 
@@ -407,7 +408,7 @@ def confirmation_section_html(
                 for r in requirements
             )
             parts.append(
-                "<p>Requirements in force (a NaN metric — set point never reached, never settled — "
+                "<p>Requirements in force (a metric with no value, –: set point never reached, never settled, "
                 "fails its requirement; <b>pass</b> means every one was evaluated and met):</p>"
                 '<div class="scroll"><table class="data"><tr><th>metric</th><th>bound</th><th>tests</th>'
                 f"<th>origin</th><th>reason</th></tr>{rows}</table></div>"
