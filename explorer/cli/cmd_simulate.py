@@ -114,6 +114,7 @@ def run(args) -> int:
         **res.metrics,
         "design": {k: rec[k] for k in ("bender", "A_r0_mm2", "d_mm", "x0_mm", "x_max_mm")},
         "controller": controller,
+        "controller_structure": system.controller.structure,
         "controller_note": note,
         "wall_s": res.stats.get("wall_s"),
     }
@@ -126,7 +127,7 @@ def run(args) -> int:
         print(dumps(out))
     else:
         print(f"{des.label}, {test.kind} test: {'success' if res.success else 'FAILED'} ({res.message})")
-        say(controller_line(controller))
+        say(f"{controller_line(controller)}, structure {system.controller.structure}")
         if note:
             say(note)
         for k, v in res.metrics.items():

@@ -31,7 +31,15 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-__all__ = ["Unknown", "DEFAULT_UNKNOWNS", "apply_unknowns", "nominal_values", "unknown_by_name"]
+__all__ = [
+    "Unknown",
+    "DEFAULT_UNKNOWNS",
+    "COMPENSATION_UNKNOWNS",
+    "apply_unknowns",
+    "compensation_unknowns",
+    "nominal_values",
+    "unknown_by_name",
+]
 
 
 @dataclass(frozen=True)
@@ -50,6 +58,10 @@ class Unknown:
     unit: str
     scale: str = "lin"
     source: str = ""
+    #: "" the range is the field's value; "factor": a multiplier of the design's nominal value
+    #: (nominal 1); "offset": added to it (nominal 0). The section "design" names a field of the
+    #: system itself (x0)
+    relative: str = ""
 
     def __post_init__(self):
         if self.scale not in ("lin", "log"):
@@ -58,6 +70,10 @@ class Unknown:
             raise ValueError(f"Unknown {self.name}: needs finite low < high, got [{self.low}, {self.high}]")
         if self.scale == "log" and self.low <= 0:
             raise ValueError(f"Unknown {self.name}: a log range needs low > 0, got {self.low}")
+        if self.relative not in ("", "factor", "offset"):
+            raise ValueError(
+                f"Unknown {self.name}: relative = {self.relative!r}, allowed '', 'factor', 'offset'"
+            )
         if "." not in self.field:
             raise ValueError(f"Unknown {self.name}: field = {self.field!r} must be 'section.field'")
 
@@ -176,6 +192,48 @@ DEFAULT_UNKNOWNS: tuple[Unknown, ...] = (
 )
 
 
+#: the compensation's sensitivity to the parts: added to the bands' unknowns of a design whose
+#: controller compensates the dead band ('+dbc', :func:`compensation_unknowns`). The offset is set
+#: up for the nominal bender and x0 (apply_unknowns freezes it there); the real part differs by
+#: the [tolerances] defaults: k_rb one standard deviation (10 %) either way, x0 +-3 um.
+COMPENSATION_UNKNOWNS: tuple[Unknown, ...] = (
+    Unknown(
+        "k_rb_factor",
+        "bender.k_rb",
+        0.9,
+        1.1,
+        "",
+        "lin",
+        "bender stiffness k_rb against the catalog value the dead-band compensation is computed "
+        "from, eq (17): +-10 %, one standard deviation of the [tolerances] default (rel_sd 0.10); a "
+        "stiffer bender widens the dead band the offset was set for, a softer one narrows it",
+        relative="factor",
+    ),
+    Unknown(
+        "x0_offset",
+        "design.x0",
+        -3e-6,
+        3e-6,
+        "m",
+        "lin",
+        "pre-compression x0 against its nominal value, eq (17): +-3 um, the [tolerances] default; "
+        "k_rb x0 is the dead band's largest term (the paper's design: 8.5 V of dead band, 1 um of x0 "
+        "is 0.3 V of it)",
+        relative="offset",
+    ),
+)
+
+
+def compensation_unknowns(system) -> tuple[Unknown, ...]:
+    """:data:`COMPENSATION_UNKNOWNS` if ``system``'s controller compensates the dead band, else ()."""
+    return COMPENSATION_UNKNOWNS if getattr(system.controller, "compensated", False) else ()
+
+
+def _current(system, u: Unknown) -> float:
+    owner = system if u.section == "design" else getattr(system, u.section)
+    return float(getattr(owner, u.attribute))
+
+
 def unknown_by_name(name: str, unknowns=DEFAULT_UNKNOWNS) -> Unknown:
     """The Unknown called ``name``; ValueError naming the allowed ones otherwise."""
     for u in unknowns:
@@ -190,14 +248,23 @@ def apply_unknowns(system, values: Mapping[str, float], unknowns=DEFAULT_UNKNOWN
     ``values`` keep the system's value."""
     by_name = {u.name: u for u in unknowns}
     kw = {}
+    if values and hasattr(system, "with_frozen_compensation"):
+        # a dead-band compensation keeps the offset set up for the nominal design
+        system = system.with_frozen_compensation()
     for name, value in values.items():
         if name not in by_name:
             raise ValueError(f"unknown parameter {name!r}; allowed: {', '.join(by_name)}")
         u = by_name[name]
-        kw[f"{u.section}__{u.attribute}"] = float(value)
+        v = float(value)
+        if u.relative == "factor":
+            v *= _current(system, u)
+        elif u.relative == "offset":
+            v += _current(system, u)
+        kw[u.attribute if u.section == "design" else f"{u.section}__{u.attribute}"] = v
     return system.with_(**kw) if kw else system
 
 
 def nominal_values(system, unknowns=DEFAULT_UNKNOWNS) -> dict[str, float]:
     """``{Unknown.name: value [SI]}`` of ``system`` as it stands (its nominal point)."""
-    return {u.name: float(getattr(getattr(system, u.section), u.attribute)) for u in unknowns}
+    rel = {"factor": 1.0, "offset": 0.0}
+    return {u.name: rel[u.relative] if u.relative else _current(system, u) for u in unknowns}

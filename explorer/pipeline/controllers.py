@@ -36,7 +36,7 @@ from explorer.core.io import write_csv_atomic, write_text_atomic
 from explorer.core.sources import source_hash
 from explorer.core.workers import loky_kwargs  # every loky pool: workers exit when the run dies
 from explorer.physics.transient import StepTest
-from explorer.physics.unknowns import apply_unknowns, nominal_values
+from explorer.physics.unknowns import apply_unknowns, compensation_unknowns, nominal_values
 from explorer.pipeline.executors import band_one, stoppable_batches
 from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
 
@@ -126,6 +126,7 @@ def _tune_one(system, tests, requirements, spec) -> dict:
             "message": "",
             "gains": r.gains,
             "anti_windup": r.anti_windup,
+            "structure": r.structure,
             "feasible": r.feasible,
             "worst_rise_time_ms": r.worst_rise_time_ms,
             "missed": r.missed,
@@ -175,6 +176,7 @@ def tune_tasks(
                 "success": True,
                 "gains": {g: getattr(s.controller, g) for g in GAINS},
                 "anti_windup": s.controller.anti_windup,
+                "structure": s.controller.structure,
             }
             for rank, s in systems.items()
         }
@@ -224,6 +226,8 @@ def controller_kwargs(rec: dict) -> dict:
     """The ``TransientSystem.with_`` arguments of a tuning record's controller."""
     kw = {f"controller__{g}": float(rec["gains"][g]) for g in GAINS}
     kw["controller__anti_windup"] = rec["anti_windup"]
+    if rec.get("structure"):
+        kw["controller__structure"] = rec["structure"]
     return kw
 
 
@@ -240,7 +244,8 @@ def _band_plan(study, tasks: list[Task], tests, tuned: dict):
     plan = {}
     for rank, d in per_rank.items():
         auto = (tuned.get(rank) or {}).get("mode") == "auto"
-        unknowns = spec.for_tuning(auto)
+        # a dead-band compensation's offset meets the bender and x0 of each sample
+        unknowns = spec.for_tuning(auto) + compensation_unknowns(d["system"])
         sample = sample_unknowns(unknowns, spec.samples, spec.seed)
         plan[rank] = (unknowns, sample)
         # a band run is the design's system with the sample's values of the unknowns: its key is the
@@ -373,7 +378,7 @@ def _nominal_record(rec, cache, label, labelled) -> dict:
 
 def add_tuning_columns(confirmed: pd.DataFrame, tuned: dict) -> pd.DataFrame:
     """confirmed.csv with the controller of each design: ``tuning`` (auto/fixed), the gains in
-    display units (:data:`GAIN_COLUMNS`), ``anti_windup``, and for a tuned design
+    display units (:data:`GAIN_COLUMNS`), ``anti_windup``, ``controller_structure``, and for a tuned design
     ``tuning_feasible``, ``tuning_missed`` (the step requirements as written the best gains
     miss, a set point never reached on a repeat included, named by its repeat),
     ``tuning_margin_met`` (they also meet the requirements tightened by ``[tuning] margin``,
@@ -387,6 +392,7 @@ def add_tuning_columns(confirmed: pd.DataFrame, tuned: dict) -> pd.DataFrame:
             "tuning",
             *[g[0] for g in GAIN_COLUMNS],
             "anti_windup",
+            "controller_structure",
             "tuning_feasible",
             "tuning_missed",
             "tuning_margin_met",
@@ -401,6 +407,7 @@ def add_tuning_columns(confirmed: pd.DataFrame, tuned: dict) -> pd.DataFrame:
         for col, g, f in GAIN_COLUMNS:
             cols[col].append(float(gains[g]) * f if g in gains else math.nan)
         cols["anti_windup"].append(rec.get("anti_windup", ""))
+        cols["controller_structure"].append(rec.get("structure", "pid"))
         auto = rec.get("mode") == "auto"
         cols["tuning_feasible"].append(bool(rec.get("feasible")) if auto else None)
         cols["tuning_missed"].append(

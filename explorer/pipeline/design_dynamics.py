@@ -41,13 +41,16 @@ TUNE_METRICS = (
 )
 
 
-def _row(controller: str, gains: dict, anti_windup: str, score: tuple, metrics: dict, n_sim: int) -> dict:
+def _row(
+    controller: str, gains: dict, anti_windup: str, score: tuple, metrics: dict, n_sim: int, structure: str
+) -> dict:
     worst, missed = score[1], score[2]
     row = {"controller": controller}
     for col, g, f in GAIN_COLUMNS:
         row[col] = gains[g] * f
     row.update(
         anti_windup=anti_windup,
+        controller_structure=structure,
         meets_step_requirements=score[0] < 1000.0 and not missed,
         worst_rise_time_ms=worst,
         missed="; ".join(missed),
@@ -66,7 +69,7 @@ def tune(study, design, *, seed: int | None = None, workers=map) -> pd.DataFrame
 
     Returns a table of two rows, ``controller`` = "fixed" (the study's ``[controller]``) and
     "auto" (the tuned one), with the gains (``K_p_V_per_mm``, ``K_I_V_per_mm_s``,
-    ``K_D_V_s_per_mm``, ``filter_coefficient_per_s``), ``anti_windup``,
+    ``K_D_V_s_per_mm``, ``filter_coefficient_per_s``), ``anti_windup``, ``controller_structure``,
     ``meets_step_requirements``, ``worst_rise_time_ms``, ``missed`` (the step requirements not
     met), ``simulations`` and ``<metric>_at_<test>`` of each step test. The full
     :class:`explorer.analysis.control.tuning.TuningResult` is in ``table.attrs["result"]``. ``workers``: a
@@ -90,9 +93,10 @@ def tune(study, design, *, seed: int | None = None, workers=map) -> pd.DataFrame
         "fixed",
         res.start_gains,
         res.start_anti_windup,
-        score_metrics(fixed_metrics, tuned_steps, reqs),
+        score_metrics(fixed_metrics, tuned_steps, reqs, spec.every_repeat),
         fixed_metrics,
         len(tuned_steps),
+        res.start_structure,
     )
     auto = _row(
         "auto",
@@ -101,11 +105,12 @@ def tune(study, design, *, seed: int | None = None, workers=map) -> pd.DataFrame
         (res.score, res.worst_rise_time_ms, res.missed),
         res.metrics,
         res.n_simulations,
+        res.structure,
     )
     table = pd.DataFrame([fixed, auto])
     table.attrs["result"] = res
     table.attrs["system"] = system.with_(
-        **controller_kwargs({"gains": res.gains, "anti_windup": res.anti_windup})
+        **controller_kwargs({"gains": res.gains, "anti_windup": res.anti_windup, "structure": res.structure})
     )
     return table
 

@@ -354,13 +354,16 @@ def _controller_note(s: dict) -> str:
     """The controller the sheet was measured with, when the caller said (``summary["controller"]``)."""
     c = s.get("controller")
     if not isinstance(c, dict):
-        return ""
+        st = s.get("controller_structure")
+        return f"<p class='note'>Controller structure: {html.escape(str(st))}.</p>" if st else ""
     what = "tuned for this design" if c.get("source") == "tuned" else "the study's fixed [controller] gains"
     gains = (
         f"K_p {c.get('K_p_V_per_mm', float('nan')):.4g} V/mm, K_I {c.get('K_I_V_per_mm_s', float('nan')):.4g} "
         f"V/(mm s), K_D {c.get('K_D_V_s_per_mm', float('nan')):.4g} V s/mm, "
         f"N {c.get('filter_coefficient_per_s', float('nan')):.4g} 1/s, anti-windup {c.get('anti_windup', '')}"
     )
+    if s.get("controller_structure"):
+        gains += f", structure {s['controller_structure']}"
     note = f" {c['note']}" if c.get("note") else ""
     return f"<p class='note'>Controller ({html.escape(what)}): {html.escape(gains)}.{html.escape(note)}</p>"
 

@@ -573,6 +573,7 @@ def assemble(
     summary = {
         "design": name,
         "standard": "in the manner of ISO 10770-1 (virtual bench on the full model)",
+        "controller_structure": system.controller.structure,
         "supply_pressure_bar": p_supply * F["bar"],
         "stroke_mm": stroke * F["mm"],
         "amplitudes": [

@@ -78,6 +78,7 @@ from scipy.stats import qmc
 
 from explorer.inputs.study.tuning import Tuning
 from explorer.physics.transient.benches import StepTest
+from explorer.physics.transient.model_params import STRUCTURES as _STRUCTURES
 from explorer.physics.transient.system import TransientSystem, simulate
 
 __all__ = [
@@ -101,6 +102,9 @@ GAINS = ("K_p", "K_I", "K_D", "filter_coefficient")
 
 #: anti-windup options of the controller (explorer.physics.transient.model_params.Controller.anti_windup)
 ANTI_WINDUP = ("none", "clamping")
+
+#: controller structures the tuning may pick (explorer.physics.transient.model_params.Controller.structure)
+STRUCTURES = _STRUCTURES
 
 #: score offset of a candidate that misses a requirement [ms]: larger than any rise time
 INFEASIBLE_OFFSET = 1000.0
@@ -146,6 +150,14 @@ class TuningSpec:
     small steps' last-repeat metrics still move: the paper's 0.3 mm rise time is 5.8 ms after
     2 repeats and 5.4 ms after 3). margin: the fraction of each requirement's bound the
     search keeps clear of (:func:`tighten`; 0 tunes onto the bounds as written), in [0, 1).
+    structures: the controller structures searched with the gains (``[controller].structure``
+    choices, :meth:`options`): with more than the study's own one, the scan's candidates (as
+    many as the anti-windup options alone would get, 2 x 12) are spread over the (structure,
+    anti-windup) options, every option starting from the same points, and the simplex
+    continues from the best candidates whatever their structure; the budget is the same.
+    every_repeat (default True): a step requirement holds only if it holds on the worst repeat
+    (``<metric>_worst``: the paper design's 0.3 mm step settles on its last repeat but not on
+    its first, virgin one).
     """
 
     K_p: tuple[float, float] = _STUDY_DEFAULTS.K_p
@@ -153,11 +165,13 @@ class TuningSpec:
     K_D: tuple[float, float] = _STUDY_DEFAULTS.K_D
     filter_coefficient: tuple[float, float] = _STUDY_DEFAULTS.filter_coefficient
     anti_windup: tuple[str, ...] = _STUDY_DEFAULTS.anti_windup
+    structures: tuple[str, ...] = _STUDY_DEFAULTS.structures
     max_simulations: int = _STUDY_DEFAULTS.max_simulations
     scan: int = _STUDY_DEFAULTS.scan
     seed: int = _STUDY_DEFAULTS.seed
     repeats: int | None = _STUDY_DEFAULTS.repeats
     margin: float = DEFAULT_MARGIN
+    every_repeat: bool = True
 
     def __post_init__(self):
         for name in GAINS:
@@ -178,6 +192,20 @@ class TuningSpec:
             raise ValueError(f"tuning margin = {self.margin!r}: a fraction in [0, 1)")
         if not self.anti_windup or any(a not in ANTI_WINDUP for a in self.anti_windup):
             raise ValueError(f"tuning anti_windup = {self.anti_windup!r}: choose from {ANTI_WINDUP}")
+        if not self.structures or any(a not in STRUCTURES for a in self.structures):
+            raise ValueError(f"tuning structures = {self.structures!r}: choose from {STRUCTURES}")
+
+    def options(self) -> list[tuple[str, str]]:
+        """The (structure, anti_windup) pairs searched: each structure with each anti-windup
+        option, except that a structure with conditional integration ('+ci', which clamps the
+        integrator itself and ignores anti_windup) is searched once, as "clamping"."""
+        out = []
+        for st in self.structures:
+            if "ci" in st.split("+")[1:]:
+                out.append((st, "clamping"))
+            else:
+                out += [(st, a) for a in self.anti_windup]
+        return out
 
     @property
     def log_bounds(self) -> list[tuple[float, float]]:
@@ -192,8 +220,8 @@ class TuningSpec:
 class TuningResult:
     """Outcome of :func:`tune_system`.
 
-    gains: best gains found {K_p, K_I, K_D, filter_coefficient} [SI]; anti_windup: with
-    which anti-windup option; feasible: they meet every step requirement as written (and
+    gains: best gains found {K_p, K_I, K_D, filter_coefficient} [SI]; anti_windup, structure:
+    with which anti-windup option and controller structure; feasible: they meet every step requirement as written (and
     reach every set point on every repeat); score: their score against those (worst rise time
     [ms] if feasible); metrics: their step metrics per test label; missed: the requirements
     as written they miss (text, empty if feasible); margin: the spec's; margin_met /
@@ -221,6 +249,8 @@ class TuningResult:
     margin_met: bool = False
     margin_missed: list = dataclasses.field(default_factory=list)
     search_score: float = math.nan
+    structure: str = "pid"
+    start_structure: str = "pid"
 
 
 def _gains_dict(vec) -> dict:
@@ -329,14 +359,26 @@ def _unreached(metrics: dict) -> list[str]:
     return [suffix for suffix, _w in _RISE_REPEATS if not _finite(metrics.get(RISE + suffix, plain))]
 
 
-def score_metrics(metrics_by_label: dict, tests: Sequence[tuple[str, StepTest]], requirements) -> tuple:
+def _value(metrics: dict, metric: str, every_repeat: bool):
+    """The value a requirement on ``metric`` is scored against: with ``every_repeat`` the worst
+    repeat's (``<metric>_worst``, the worst over the repeats in the metric's bad direction, the
+    virgin first one included) where the step test reports one, else the plain (last repeat's)."""
+    if every_repeat and not metric.endswith(("_worst", "_first")) and metric + "_worst" in metrics:
+        return metrics[metric + "_worst"]
+    return metrics.get(metric)
+
+
+def score_metrics(
+    metrics_by_label: dict, tests: Sequence[tuple[str, StepTest]], requirements, every_repeat: bool = False
+) -> tuple:
     """(score, worst rise time [ms] over the steps and their repeats, missed requirement texts)
     of one candidate.
 
     ``requirements``: objects with ``metric``, ``test`` (label or None), ``max``, ``min``,
     ``strict``, ``text()``; those on metrics no step test reports (sine metrics) are left to
     the confirmation. A step whose set point is never reached on any repeat is infeasible
-    (:func:`unreached_penalty`), with or without a rise-time requirement."""
+    (:func:`unreached_penalty`), with or without a rise-time requirement. ``every_repeat``: a
+    requirement holds only if it holds on the worst repeat (:func:`_value`)."""
     total = 0.0
     missed = []
     rises = []
@@ -353,7 +395,7 @@ def score_metrics(metrics_by_label: dict, tests: Sequence[tuple[str, StepTest]],
                 continue
             if _is_rise(req) and req.max is not None:
                 rise_bounds.append(req.max)
-            value = m.get(req.metric)
+            value = _value(m, req.metric, every_repeat)
             if _is_rise(req) and not _finite(value):
                 # scored once, below, as a set point never reached
                 v = 1.0
@@ -365,7 +407,10 @@ def score_metrics(metrics_by_label: dict, tests: Sequence[tuple[str, StepTest]],
                     total += v
                 shown = "NaN" if not _finite(value) else f"{value:.4g}"
                 bound = req.bound() if hasattr(req, "bound") else req.text()
-                missed.append(f"{req.metric}_at_{label} = {shown} fails {bound}")
+                name = req.metric
+                if every_repeat and not name.endswith(("_worst", "_first")) and name + "_worst" in m:
+                    name += "_worst"
+                missed.append(f"{name}_at_{label} = {shown} fails {bound}")
         if nan:
             total += unreached_penalty(m, test, min(rise_bounds) if rise_bounds else None)
             listed = [sfx for sfx in nan if sfx != "_worst"] or ["_worst"]
@@ -421,15 +466,16 @@ def step_tests(tests: Iterable) -> list[tuple[str, StepTest]]:
 class _Objective:
     """Picklable objective in log-gain space: (score, worst rise, missed, metrics)."""
 
-    def __init__(self, system, tests, requirements):
+    def __init__(self, system, tests, requirements, every_repeat=False):
         self.system = system
         self.tests = list(tests)
         self.requirements = tuple(requirements)
+        self.every_repeat = every_repeat
 
     def __call__(self, z) -> tuple:
         gains = _gains_dict(np.exp(np.asarray(z, dtype=float)))
         metrics = evaluate_gains(self.system, gains, self.tests)
-        return (*score_metrics(metrics, self.tests, self.requirements), metrics)
+        return (*score_metrics(metrics, self.tests, self.requirements, self.every_repeat), metrics)
 
     def bounded(self, z, bound: float) -> tuple:
         """(score tuple, tests run): the tests in order, stopping once the partial score (a
@@ -438,7 +484,7 @@ class _Objective:
         metrics: dict = {}
         for k, (label, test) in enumerate(self.tests, start=1):
             metrics[label] = _metrics_of((sysg, test))
-            out = score_metrics(metrics, self.tests[:k], self.requirements)
+            out = score_metrics(metrics, self.tests[:k], self.requirements, self.every_repeat)
             if out[0] >= bound and k < len(self.tests):
                 return (*out, metrics), k
         return (*out, metrics), len(self.tests)
@@ -495,16 +541,37 @@ def tune_system(
     loose = tuple(requirements)
     reqs = tighten(loose, spec.margin)  # what the search minimises against
     c = system.controller
+    every = spec.every_repeat
     start = {n: float(getattr(c, n)) for n in GAINS}
     budget = spec.budget(len(tests))
     # the study's own controller is the first candidate; each searched option gets the scan
     Z = scan_points(spec, start)
-    batch = [(c.anti_windup, Z[0])]
-    batch += [(a, z) for a in spec.anti_windup for z in (Z[1:] if a == c.anti_windup else Z)]
+    own = (c.structure, c.anti_windup)
+    if tuple(spec.structures) == (c.structure,):
+        # gains (and anti-windup) only: each anti-windup option gets the whole scan
+        batch = [(own, Z[0])]
+        batch += [
+            ((c.structure, a), z) for a in spec.anti_windup for z in (Z[1:] if a == c.anti_windup else Z)
+        ]
+    else:
+        # structures and gains: the scan's candidates (as many as the anti-windup options alone
+        # would get) are spread over the (structure, anti-windup) options, each option with the
+        # same leading points (the study's gains first), point by point so that a budget cut
+        # drops points, not options
+        opts = spec.options()
+        k = max(2, math.ceil(len(Z) * len(spec.anti_windup) / len(opts)))
+        batch = [(own, Z[0])]
+        for j in range(min(k, len(Z))):
+            batch += [(o, Z[j]) for o in opts if not (j == 0 and o == own)]
     batch = batch[:budget]
-    options = list(dict.fromkeys(a for a, _z in batch))
-    objectives = {a: _Objective(system.with_(controller__anti_windup=a), tests, reqs) for a in options}
-    evals = list(map_fn(_call, [(objectives[a], z) for a, z in batch]))
+    options = list(dict.fromkeys(o for o, _z in batch))
+    objectives = {
+        o: _Objective(
+            system.with_(controller__structure=o[0], controller__anti_windup=o[1]), tests, reqs, every
+        )
+        for o in options
+    }
+    evals = list(map_fn(_call, [(objectives[o], z) for o, z in batch]))
     n_eval = len(evals)
     order = sorted(range(n_eval), key=lambda i: (evals[i][0], i))
     best = [evals[order[0]][0], batch[order[0]][1], evals[order[0]], batch[order[0]][0]]
@@ -516,7 +583,7 @@ def tune_system(
     def keep_fallback(out, z, aw):
         if out[0] < INFEASIBLE_OFFSET:
             return  # meets the tightened ones: ``best`` has it
-        if score_metrics(out[3], tests, loose)[0] < INFEASIBLE_OFFSET and (
+        if score_metrics(out[3], tests, loose, every)[0] < INFEASIBLE_OFFSET and (
             not fallback or out[0] < fallback[0]
         ):
             fallback[:] = [out[0], np.array(z, dtype=float), out, aw]
@@ -565,14 +632,14 @@ def tune_system(
             break
     if best[0] >= INFEASIBLE_OFFSET and fallback:
         best = fallback
-    aw = best[3]
+    structure, aw = best[3]
     gains = _gains_dict(np.exp(best[1]))
     if np.array_equal(best[1], Z[0]) and np.array_equal(Z[0], np.log([start[n] for n in GAINS])):
         gains = dict(start)  # the study's own gains, exactly (not through log and exp)
     search_score, _w, margin_missed, metrics = best[2]
     # the verdict: the best gains against the requirements as written (same runs)
-    score, worst, missed = score_metrics(metrics, tests, loose)
-    s_score, s_worst, s_missed = score_metrics(start_eval[3], tests, loose)
+    score, worst, missed = score_metrics(metrics, tests, loose, every)
+    s_score, s_worst, s_missed = score_metrics(start_eval[3], tests, loose, every)
     return TuningResult(
         gains=gains,
         anti_windup=aw,
@@ -583,6 +650,8 @@ def tune_system(
         missed=missed,
         start_gains=start,
         start_anti_windup=c.anti_windup,
+        structure=structure,
+        start_structure=c.structure,
         start_score=s_score,
         start_worst_rise_time_ms=s_worst,
         start_missed=s_missed,

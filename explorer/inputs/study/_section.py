@@ -107,7 +107,10 @@ MAY_BE_ZERO = frozenset(
         "bw_beta",
         "bw_delta",
         "K_I",
-        "K_D",  # [controller]
+        "K_D",
+        "integrator_bleed",
+        "compensation_gain",
+        "compensation_voltage",  # [controller]
     }
 )
 

@@ -7,6 +7,7 @@
     K_D = { min = "0.0005 V*s/mm", max = "0.1 V*s/mm" }
     filter_coefficient = { min = "300 1/s", max = "30000 1/s" }
     anti_windup = ["none", "clamping"]   # the options searched
+    structures = ["pid", "pi", "pid+ci", "pi+ci", "pid+dbc", "pid+ci+dbc"]   # [controller].structure searched
     max_simulations = 300          # full-model step tests per design
     scan = 12                      # first-stage candidates per anti-windup option
     seed = 0
@@ -33,6 +34,7 @@ from dataclasses import dataclass
 from explorer.core.errors import StudyError
 from explorer.core.units import format_quantity, parse_quantity
 from explorer.inputs.study._section import Section, check_table, quantity_schema
+from explorer.physics.transient.model_params import STRUCTURES
 
 __all__ = ["Tuning", "parse_tuning", "MODES", "GAIN_UNITS", "SECTION"]
 
@@ -56,6 +58,10 @@ class Tuning:
     K_D: tuple[float, float] = (0.5, 100.0)
     filter_coefficient: tuple[float, float] = (300.0, 30e3)
     anti_windup: tuple[str, ...] = ("none", "clamping")
+    #: the controller structures searched with the gains ([controller].structure choices); the
+    #: two pi variants with dead-band compensation are left out by default (on the paper design
+    #: they overshoot 30-40 % and lift a valve at null after motion)
+    structures: tuple[str, ...] = ("pid", "pi", "pid+ci", "pi+ci", "pid+dbc", "pid+ci+dbc")
     max_simulations: int = 300
     scan: int = 12
     seed: int = 0
@@ -76,6 +82,7 @@ class Tuning:
                 "K_D",
                 "filter_coefficient",
                 "anti_windup",
+                "structures",
                 "max_simulations",
                 "scan",
                 "seed",
@@ -86,7 +93,9 @@ class Tuning:
 
 
 _KEYS = (
-    ("mode",) + tuple(GAIN_UNITS) + ("anti_windup", "max_simulations", "scan", "seed", "repeats", "margin")
+    ("mode",)
+    + tuple(GAIN_UNITS)
+    + ("anti_windup", "structures", "max_simulations", "scan", "seed", "repeats", "margin")
 )
 
 
@@ -125,6 +134,15 @@ def parse_tuning(table, where: str) -> Tuning:
             ):
                 raise StudyError(f"{here}: {value!r}; write a list of options from {list(_ANTI_WINDUP)}")
             kw[key] = tuple(dict.fromkeys(vals))
+        elif key == "structures":
+            vals = [value] if isinstance(value, str) else value
+            if (
+                not isinstance(vals, list)
+                or not vals
+                or any(not isinstance(v, str) or v not in STRUCTURES for v in vals)
+            ):
+                raise StudyError(f"{here}: {value!r}; write a list of structures from {list(STRUCTURES)}")
+            kw[key] = tuple(dict.fromkeys(vals))
         elif key == "margin":
             if (
                 isinstance(value, bool)
@@ -151,6 +169,7 @@ def _dump(t: Tuning) -> dict:
         out[k] = {"min": format_quantity(lo, unit), "max": format_quantity(hi, unit)}
     out.update(
         anti_windup=list(t.anti_windup),
+        structures=list(t.structures),
         max_simulations=t.max_simulations,
         scan=t.scan,
         seed=t.seed,
@@ -188,6 +207,11 @@ def _schema() -> dict:
                 "type": "array",
                 "items": {"enum": list(_ANTI_WINDUP)},
                 "description": "anti-windup options searched",
+            },
+            "structures": {
+                "type": "array",
+                "items": {"enum": list(STRUCTURES)},
+                "description": "controller structures ([controller].structure) searched with the gains",
             },
             "max_simulations": whole(1, "full-model step tests per design"),
             "scan": whole(1, "first-stage candidates per anti-windup option"),

@@ -233,8 +233,13 @@ AUX = (
     P_PFLOOR,
     P_ANNULUS,
     P_BORE,
-) = range(58)
-NP = 58
+    P_NODERIV,
+    P_CI,
+    P_EBAND,
+    P_BLEED,
+    P_VOFF,
+) = range(63)
+NP = 63
 
 # demand kinds (dem[0]); see explorer.physics.transient.benches
 DEM_LINEAR, DEM_STEPS, DEM_SINE = 0, 1, 2
@@ -419,15 +424,32 @@ def rhs(t, y, prm, dem, dydt, aux):
     pl = y[IPL]
     pr = y[IPR]
 
-    # ---- controller, eqs (25)-(26)
+    # ---- controller, eqs (25)-(26), with the structure options of Controller.structure
     Xref = demand(t, dem)
     e = X - Xref
     dfilt = prm[P_KD] * prm[P_NF] * (e - y[IZE])
+    if prm[P_NODERIV] > 0.5:
+        dfilt = 0.0  # structure 'pi'
     u_un = prm[P_KP] * e + prm[P_KI] * y[IIE] + dfilt
     umax = prm[P_UMAX]
     u = min(max(u_un, -umax), umax)
     dI = e
-    if prm[P_AW] > 0.5 and u != u_un and e * u_un > 0.0:
+    if prm[P_CI] > 0.5:
+        # conditional integration: rate e weighted by q/(1 + q), q = (e/e_I)^4 (frozen, or bled at
+        # lambda_I, inside |e| < e_I), and stopped while the output saturates or the valve that u
+        # opens sits on its open stop with the error driving it further. The stop is a switch on
+        # x_l, x_r whose derivative is 0 away from it: DEPENDS leaves it out (the pattern of the
+        # default structure, and so its Jacobian and results, stay as they were).
+        q = e / prm[P_EBAND]
+        q = q * q
+        q = q * q
+        w_int = q / (1.0 + q)
+        dI = e * w_int - prm[P_BLEED] * y[IIE] * (1.0 - w_int)
+        if e * u_un > 0.0:
+            xmv = prm[P_XMAXV]
+            if u != u_un or (u_un > 0.0 and y[IXL] >= xmv) or (u_un < 0.0 and y[IXR] >= xmv):
+                dI = 0.0
+    elif prm[P_AW] > 0.5 and u != u_un and e * u_un > 0.0:
         dI = 0.0
     dydt[IIE] = dI
     dydt[IZE] = prm[P_NF] * (e - y[IZE])
@@ -439,6 +461,12 @@ def rhs(t, y, prm, dem, dydt, aux):
         root = math.sqrt(u * u + prm[P_US] * prm[P_US])
         Vcl = 0.5 * (u + root)
         Vcr = 0.5 * (root - u)
+    voff = prm[P_VOFF]
+    if voff > 0.0:
+        # dead-band compensation: each amplifier input offset by g times the command that
+        # brings its bender to the edge of cracking the seat at null (TransientSystem.compensation_offset)
+        Vcl += voff
+        Vcr += voff
 
     # ---- amplifiers (21)-(22) and hysteresis (24), both sides
     wn = prm[P_WN]

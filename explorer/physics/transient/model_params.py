@@ -32,7 +32,11 @@ from dataclasses import dataclass, field, fields
 
 from explorer.physics.params import quantity
 
-__all__ = ["Pilot", "Amplifier", "Controller", "Solver", "as_dict", "units_of"]
+__all__ = ["Pilot", "Amplifier", "Controller", "Solver", "as_dict", "units_of", "STRUCTURES"]
+
+#: controller structures of ``[controller].structure``: the base law (pid, pi) and the options
+#: conditional integration (ci) and dead-band compensation (dbc), alone or together
+STRUCTURES = ("pid", "pi", "pid+ci", "pi+ci", "pid+dbc", "pi+dbc", "pid+ci+dbc", "pi+ci+dbc")
 
 
 def _choice(default, choices, doc):
@@ -236,6 +240,85 @@ class Controller:
     split_width_output: float = quantity(
         0.01, "V", "u_s", "smoothing of the 'output' split: max(u, 0) ~ (u + sqrt(u^2 + u_s^2))/2"
     )
+    structure: str = _choice(
+        "pid",
+        STRUCTURES,
+        "controller structure around the pre-compression dead band (docs/model.md, controller structures): "
+        "'pid' eq (25) as printed; 'pi' the same without the derivative term (K_D unused, the paper's "
+        "Figure 14 compares the two); '+ci' conditional integration: the integrator rate e is weighted "
+        "by q/(1 + q), q = (e/e_I)^4 (integrator_band e_I), so it is frozen (or bled at integrator_bleed) "
+        "inside |e| < e_I, and it stops while the output saturates or the valve it drives sits on its "
+        "open stop x_max with the error driving it further (anti-windup for the split; it replaces "
+        "anti_windup); '+dbc' dead-band compensation: both amplifier inputs are offset by "
+        "g (k_rb (x_min + x0) - (p_null - p_T) pi d^2/4)/(K_dv K_a), the command that brings each "
+        "bender to the edge of cracking its seat at null, computed from the design (g = "
+        "compensation_gain <= 1). Default 'pid': the paper's controller",
+    )
+    integrator_band: float = quantity(
+        5e-6,
+        "m",
+        "e_I",
+        "error band of conditional integration ('+ci'): inside |e| < e_I the integrator is frozen (or "
+        "bled). 5 um: a quarter of the 2 %-of-stroke hold-ripple bound (20 um on 1 mm) and half of the "
+        "+-1 % steady-state error bound, so a hold frozen inside it meets both",
+    )
+    integrator_bleed: float = quantity(
+        0.0,
+        "1/s",
+        "lambda_I",
+        "rate at which the integrator decays inside the band of conditional integration, dI/dt = "
+        "-lambda_I I; 0 (default) freezes it (a bled integrator lets the held force go and the spool "
+        "drift onto the band's edge)",
+    )
+    compensation_gain: float = quantity(
+        0.25,
+        "",
+        "g",
+        "fraction g in [0, 1] of the computed dead band applied as the offset of '+dbc'. <= 1 so that "
+        "both valves stay seated at null on the nominal bender. 0.25: the hysteresis remnant after "
+        "motion already uses 3.0 N of the paper design's 3.3 N fail-safe margin, and on its 1 mm step "
+        "g = 0.5 lifts a valve at null after motion (q_null 0.07 L/min against 0.03 at g = 0.25, "
+        "0.15 at g = 0.9)",
+    )
+    compensation_voltage: float | None = quantity(
+        None,
+        "V",
+        "V_db",
+        "the dead band [V at the bender] that '+dbc' compensates; default: computed from the nominal "
+        "design, (k_rb (x_min + x0) - (p_null - p_T) pi d^2/4)/K_dv. The bands over [unknowns] freeze "
+        "it at the nominal design's value while they vary k_rb and x0, as a controller set up for the "
+        "nominal bender meets a stiffer one",
+    )
+
+    def __post_init__(self):
+        if not 0.0 <= self.compensation_gain <= 1.0:
+            raise ValueError(
+                f"[controller].compensation_gain = {self.compensation_gain!r}: must be in [0, 1] "
+                f"(above 1 the offset opens both valves at null)"
+            )
+        if not self.integrator_band > 0.0:
+            raise ValueError(f"[controller].integrator_band = {self.integrator_band!r}: must be > 0 m")
+        if self.compensation_voltage is not None and not self.compensation_voltage >= 0.0:
+            raise ValueError(
+                f"[controller].compensation_voltage = {self.compensation_voltage!r}: must be >= 0 V"
+            )
+        if not self.integrator_bleed >= 0.0:
+            raise ValueError(f"[controller].integrator_bleed = {self.integrator_bleed!r}: must be >= 0 1/s")
+
+    @property
+    def derivative(self) -> bool:
+        """Whether the structure has the derivative term of eq (25)."""
+        return self.structure.split("+")[0] == "pid"
+
+    @property
+    def conditional_integration(self) -> bool:
+        """Whether the structure integrates conditionally ('+ci')."""
+        return "ci" in self.structure.split("+")[1:]
+
+    @property
+    def compensated(self) -> bool:
+        """Whether the structure offsets the commands by the dead band ('+dbc')."""
+        return "dbc" in self.structure.split("+")[1:]
 
 
 @dataclass(frozen=True)

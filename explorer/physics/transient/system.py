@@ -191,6 +191,35 @@ class TransientSystem:
             / math.sqrt(self.A_r0**2 + Al**2)
         )
 
+    def dead_band_voltage(self) -> float:
+        """Bender voltage [V] that cracks a seated valve at null (the pre-compression dead band):
+        V_db = (k_rb (x_min + x0) - (p_null - p_T) pi d^2/4)/K_dv, the voltage at which the bender
+        force K_dv V of eq (23) and the seat's pressure force of eq (18) overcome the
+        pre-compression of eq (17) (x_min = 0: the seat, so k_rb x0). 0 if the pre-compression
+        does not hold the valve shut at null (the valve floats: no dead band)."""
+        F_p = (self.null_pressure() - self.operating_point.tank_pressure) * math.pi * self.d**2 / 4.0
+        b = self.bender
+        return max(b.k_rb * (self.pilot.x_min + self.x0) - F_p, 0.0) / b.K_dv
+
+    def compensation_offset(self) -> float:
+        """Offset [V] of each amplifier input under dead-band compensation ('+dbc' structures, else
+        0): g V_db / K_a, g = ``controller.compensation_gain`` <= 1, so that in steady state each
+        amplifier holds its bender at g V_db, short of cracking its seat on the nominal design."""
+        c = self.controller
+        if not c.compensated:
+            return 0.0
+        v_db = self.dead_band_voltage() if c.compensation_voltage is None else c.compensation_voltage
+        return c.compensation_gain * v_db / self.amplifier.K_a
+
+    def with_frozen_compensation(self) -> TransientSystem:
+        """The system with the dead band of its compensation fixed at this design's value
+        (``controller.compensation_voltage``), so that a copy with another bender or x0 keeps the
+        offset the controller was set up with; itself if it does not compensate or is frozen."""
+        c = self.controller
+        if not c.compensated or c.compensation_voltage is not None:
+            return self
+        return self.with_(controller__compensation_voltage=self.dead_band_voltage())
+
     def state_scales(self) -> dict:
         """Nominal magnitude of each state group [SI]; the absolute tolerance is
         solver.atol times these."""
@@ -282,6 +311,11 @@ class TransientSystem:
         p[M.P_ES] = c.split_width_error
         p[M.P_US] = c.split_width_output
         p[M.P_PFLOOR] = PRESSURE_FLOOR
+        p[M.P_NODERIV] = 0.0 if c.derivative else 1.0
+        p[M.P_CI] = 1.0 if c.conditional_integration else 0.0
+        p[M.P_EBAND] = c.integrator_band
+        p[M.P_BLEED] = c.integrator_bleed
+        p[M.P_VOFF] = self.compensation_offset()
         return p
 
     def initial_state(self) -> tuple[np.ndarray, str]:
@@ -294,6 +328,21 @@ class TransientSystem:
         y[M.IPL] = y[M.IPR] = p
         pl = self.pilot
         F = (p - self.operating_point.tank_pressure) * math.pi * self.d**2 / 4.0
+        voff = self.compensation_offset()
+        if voff > 0.0:
+            # dead-band compensation: the amplifiers already hold the offset, Va = K_a Vc_off, and
+            # the hysteresis is where the virgin rise 0 -> Va leaves it: dn/dVa = alpha d_v -
+            # (beta + delta) n for a rising Va and n >= 0 (eq 24), n = a/b (1 - exp(-b Va))
+            Va = self.amplifier.K_a * voff
+            y[M.IVAL] = y[M.IVAR] = Va
+            n = 0.0
+            if pl.hysteresis and pl.bw_beta + pl.bw_delta > 0.0:
+                bb = pl.bw_beta + pl.bw_delta
+                n = pl.bw_alpha * pl.bw_dv / bb * -math.expm1(-bb * Va)
+            elif pl.hysteresis:
+                n = pl.bw_alpha * pl.bw_dv * Va
+            y[M.INL] = y[M.INR] = n
+            F += self.bender.K_dv * (Va - n)
         k = self.bender.k_rb
         net = F - k * (pl.x_min + self.x0)
         if net <= 0.0:
@@ -349,6 +398,8 @@ class TransientSystem:
                 "derived.p_cr_fixed_orifice": self.transition_pressure(self.A_r0),
                 "derived.p_cr_valve_at_null": self.valve_transition_pressure(self.A_leak_valve),
                 "derived.p_null": self.null_pressure(),
+                "derived.dead_band_V": self.dead_band_voltage(),
+                "derived.compensation_offset_V": self.compensation_offset(),
                 "numerics.pressure_floor": PRESSURE_FLOOR,
             }
         )
@@ -376,6 +427,8 @@ class TransientSystem:
                 "derived.p_cr_fixed_orifice": "Pa",
                 "derived.p_cr_valve_at_null": "Pa",
                 "derived.p_null": "Pa",
+                "derived.dead_band_V": "V",
+                "derived.compensation_offset_V": "V",
                 "numerics.pressure_floor": "Pa",
             }
         )
