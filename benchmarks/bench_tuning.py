@@ -1,4 +1,4 @@
-"""Issue 11: the cost of tuning one design and of the unknowns' band of one design, serial
+"""The cost of tuning one design and of the unknowns' band of one design, serial
 against 2 worker processes, with the number of full-model simulations each needs; and the
 paper study end to end (each confirmed design tuned, bands included), cold, with --jobs 2.
 
@@ -7,7 +7,11 @@ requirements; the scan's batch in a 2-process pool for the parallel case, the si
 serial). Band: explorer.analysis.control.bands.sensitivity_system on the same design (16 Sobol points + the
 nominal, the study's 6 tests). Each is checked to give the same numbers serial and parallel.
 Noisy on a shared machine: read the simulations/s and the ratios, not the seconds alone.
-Usage: python benchmarks/bench_tuning.py [--no-pipeline]
+Structures: the same design tuned with the controller structure in the search (the study's
+[tuning] structures, default six) against gains only (structures = ["pid"]), serial, in the
+same process: simulations and seconds per design, and what each finds (score, structure, the
+worst repeat's hold ripple and settling). --structures-only runs that part alone.
+Usage: python benchmarks/bench_tuning.py [--no-pipeline] [--structures-only]
 """
 
 from __future__ import annotations
@@ -43,6 +47,32 @@ def _warm(_):
     return os.getpid()
 
 
+def _worst(res, key):
+    vals = [m.get(key, float("nan")) for m in res.metrics.values()]
+    return "NaN" if any(v != v for v in vals) else f"{max(vals):.3g}"
+
+
+def structures_against_gains(study, system, steps, reqs):
+    """Tune ``system`` with gains only and with the structures in the search; print both."""
+    kw = study.tuning.spec_kwargs()
+    out = {}
+    for what, structures in (("gains only", ("pid",)), ("structures + gains", kw["structures"])):
+        spec = TuningSpec(**{**kw, "structures": tuple(structures)})
+        t = time.perf_counter()
+        res = tune_system(system, steps, reqs, spec)
+        out[what] = (res, time.perf_counter() - t)
+    base_s = out["gains only"][1]
+    for what, (res, wall) in out.items():
+        print(
+            f"tuning the paper design, {what} ({len(steps)} steps): {res.n_simulations} simulations, "
+            f"{wall:.1f} s per design ({wall / base_s:.2f} x gains only); picked {res.structure}/"
+            f"{res.anti_windup}, feasible {res.feasible} (every repeat), score {res.score:.4g}, worst "
+            f"repeat hold ripple {_worst(res, 'hold_ripple_um_worst')} um, settling "
+            f"{_worst(res, 'settling_time_ms_worst')} ms, q_null {_worst(res, 'q_null_lpm_worst')} L/min; "
+            f"missed: {'; '.join(res.missed) or 'none'}"
+        )
+
+
 def main():
     study = explorer.load_study(STUDY)
     _, _, system = design_system(study, DESIGN)
@@ -51,6 +81,9 @@ def main():
     steps = step_tests(bench_tests(tests))
     spec = TuningSpec(**study.tuning.spec_kwargs())
     _warm(0)
+    structures_against_gains(study, system, steps, reqs)
+    if "--structures-only" in sys.argv:
+        return
     t = time.perf_counter()
     serial = tune_system(system, steps, reqs, spec)
     t_serial = time.perf_counter() - t

@@ -4,6 +4,7 @@ The requirements are the study's defaults (explorer.inputs.study.requirements); 
 verdict is re-checked here by simulating it again, not taken from the tuner's own score.
 """
 
+import dataclasses
 import math
 from concurrent.futures import ProcessPoolExecutor
 
@@ -60,7 +61,10 @@ def _step_verdicts(study, system):
 
 @pytest.fixture(scope="module")
 def paper_tuned(paper):
-    return explorer.tune(paper, PAPER_DESIGN)
+    # the gains-only tuning on the last repeat these tests were written for ([tuning] structures =
+    # ["pid"], every_repeat = false); the structure search is tested in tests/analysis/
+    gains_only = dataclasses.replace(paper.tuning, structures=("pid",), every_repeat=False)
+    return explorer.tune(dataclasses.replace(paper, tuning=gains_only), PAPER_DESIGN)
 
 
 def test_paper_design_tuned_meets_the_default_requirements_and_beats_the_fixed_gains(paper, paper_tuned):

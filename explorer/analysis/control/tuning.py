@@ -171,7 +171,7 @@ class TuningSpec:
     seed: int = _STUDY_DEFAULTS.seed
     repeats: int | None = _STUDY_DEFAULTS.repeats
     margin: float = DEFAULT_MARGIN
-    every_repeat: bool = True
+    every_repeat: bool = _STUDY_DEFAULTS.every_repeat
 
     def __post_init__(self):
         for name in GAINS:

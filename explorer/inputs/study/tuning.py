@@ -13,6 +13,7 @@
     seed = 0
     repeats = "study"              # repeats of each step while tuning (default: the [tests] value)
     margin = 0.1                   # tune against each requirement's bound moved inside by 10 % of it
+    every_repeat = true            # a step requirement holds only if it holds on the worst repeat
 
 ``margin`` (a fraction in [0, 1)): the search meets the requirements with each bound tightened
 by that fraction of its value (``overshoot_pct <= 10`` is tuned as ``<= 9``, ``within ±10 um``
@@ -67,6 +68,7 @@ class Tuning:
     seed: int = 0
     repeats: int | None = None
     margin: float = 0.1
+    every_repeat: bool = True
 
     @property
     def auto(self) -> bool:
@@ -88,6 +90,7 @@ class Tuning:
                 "seed",
                 "repeats",
                 "margin",
+                "every_repeat",
             )
         }
 
@@ -95,7 +98,7 @@ class Tuning:
 _KEYS = (
     ("mode",)
     + tuple(GAIN_UNITS)
-    + ("anti_windup", "structures", "max_simulations", "scan", "seed", "repeats", "margin")
+    + ("anti_windup", "structures", "max_simulations", "scan", "seed", "repeats", "margin", "every_repeat")
 )
 
 
@@ -155,6 +158,10 @@ def parse_tuning(table, where: str) -> Tuning:
                     f"inside by 10 % of its value while tuning; 0: tune onto the bounds)"
                 )
             kw[key] = float(value)
+        elif key == "every_repeat":
+            if not isinstance(value, bool):
+                raise StudyError(f"{here}: {value!r} must be true or false")
+            kw[key] = value
         elif key == "repeats":
             kw[key] = None if value == "study" else _whole(value, here + ' (or "study")', 1)
         else:
@@ -175,6 +182,7 @@ def _dump(t: Tuning) -> dict:
         seed=t.seed,
         repeats="study" if t.repeats is None else t.repeats,
         margin=t.margin,
+        every_repeat=t.every_repeat,
     )
     return out
 
@@ -223,6 +231,11 @@ def _schema() -> dict:
                 "exclusiveMaximum": 1,
                 "default": 0.1,
                 "description": "fraction of each requirement's bound the tuning keeps clear of",
+            },
+            "every_repeat": {
+                "type": "boolean",
+                "default": True,
+                "description": "score each step requirement on the worst repeat (<metric>_worst), not the last",
             },
         },
     }

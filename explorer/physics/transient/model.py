@@ -52,6 +52,13 @@ exactly 2 C_D^2 (p_P - p_T) cos(theta) b X, eq (2) for X != 0 and 0 at X = 0.
 Stops (eqs 19-20 and the spool end stop) are penalty springs with dampers whose force is
 never adhesive: max(0, K pen + C dpen/dt).
 
+Controller (eqs 25-26) with the structure options of ``Controller.structure``: 'pi' drops the
+derivative term; '+ci' weights the integrator's rate e by q/(1 + q), q = (e/e_I)^4 (frozen, or
+bled at lambda_I, inside |e| < e_I) and stops it while the output saturates or the valve it
+opens sits on its open stop; '+dbc' adds to both amplifier inputs the offset g V_db/K_a that
+brings each bender to g of the voltage V_db that cracks its seat at null (computed from the
+design in ``TransientSystem.compensation_offset``). Default 'pid': eq (25) as printed.
+
 Amplifier (eqs 21-22): W' = omega_n^2 (K_a Vc - Va) - 2 xi omega_n W, Va' = clip(W, +-I_max/Cap),
 held at +-V_max. Hysteresis (eq 24) is driven by the actual Va'.
 

@@ -29,6 +29,7 @@ def band_report_sections(res) -> tuple[dict, list]:
             "tuning",
             *[g[0] for g in GAIN_COLUMNS],
             "anti_windup",
+            "controller_structure",
             "tuning_feasible",
             "tuning_missed",
             "tuning_simulations",
