@@ -7,11 +7,13 @@
     K_D = { min = "0.0005 V*s/mm", max = "0.1 V*s/mm" }
     filter_coefficient = { min = "300 1/s", max = "30000 1/s" }
     anti_windup = ["none", "clamping"]   # the options searched
+    structures = ["pid", "pi", "pid+ci", "pi+ci", "pid+dbc", "pid+ci+dbc"]   # [controller].structure searched
     max_simulations = 300          # full-model step tests per design
     scan = 12                      # first-stage candidates per anti-windup option
     seed = 0
     repeats = "study"              # repeats of each step while tuning (default: the [tests] value)
     margin = 0.1                   # tune against each requirement's bound moved inside by 10 % of it
+    every_repeat = true            # a step requirement holds only if it holds on the worst repeat
 
 ``margin`` (a fraction in [0, 1)): the search meets the requirements with each bound tightened
 by that fraction of its value (``overshoot_pct <= 10`` is tuned as ``<= 9``, ``within ±10 um``
@@ -33,6 +35,7 @@ from dataclasses import dataclass
 from explorer.core.errors import StudyError
 from explorer.core.units import format_quantity, parse_quantity
 from explorer.inputs.study._section import Section, check_table, quantity_schema
+from explorer.physics.transient.model_params import STRUCTURES
 
 __all__ = ["Tuning", "parse_tuning", "MODES", "GAIN_UNITS", "SECTION"]
 
@@ -56,11 +59,16 @@ class Tuning:
     K_D: tuple[float, float] = (0.5, 100.0)
     filter_coefficient: tuple[float, float] = (300.0, 30e3)
     anti_windup: tuple[str, ...] = ("none", "clamping")
+    #: the controller structures searched with the gains ([controller].structure choices); the
+    #: two pi variants with dead-band compensation are left out by default (on the paper design
+    #: they overshoot 30-40 % and lift a valve at null after motion)
+    structures: tuple[str, ...] = ("pid", "pi", "pid+ci", "pi+ci", "pid+dbc", "pid+ci+dbc")
     max_simulations: int = 300
     scan: int = 12
     seed: int = 0
     repeats: int | None = None
     margin: float = 0.1
+    every_repeat: bool = True
 
     @property
     def auto(self) -> bool:
@@ -76,17 +84,21 @@ class Tuning:
                 "K_D",
                 "filter_coefficient",
                 "anti_windup",
+                "structures",
                 "max_simulations",
                 "scan",
                 "seed",
                 "repeats",
                 "margin",
+                "every_repeat",
             )
         }
 
 
 _KEYS = (
-    ("mode",) + tuple(GAIN_UNITS) + ("anti_windup", "max_simulations", "scan", "seed", "repeats", "margin")
+    ("mode",)
+    + tuple(GAIN_UNITS)
+    + ("anti_windup", "structures", "max_simulations", "scan", "seed", "repeats", "margin", "every_repeat")
 )
 
 
@@ -125,6 +137,15 @@ def parse_tuning(table, where: str) -> Tuning:
             ):
                 raise StudyError(f"{here}: {value!r}; write a list of options from {list(_ANTI_WINDUP)}")
             kw[key] = tuple(dict.fromkeys(vals))
+        elif key == "structures":
+            vals = [value] if isinstance(value, str) else value
+            if (
+                not isinstance(vals, list)
+                or not vals
+                or any(not isinstance(v, str) or v not in STRUCTURES for v in vals)
+            ):
+                raise StudyError(f"{here}: {value!r}; write a list of structures from {list(STRUCTURES)}")
+            kw[key] = tuple(dict.fromkeys(vals))
         elif key == "margin":
             if (
                 isinstance(value, bool)
@@ -137,6 +158,10 @@ def parse_tuning(table, where: str) -> Tuning:
                     f"inside by 10 % of its value while tuning; 0: tune onto the bounds)"
                 )
             kw[key] = float(value)
+        elif key == "every_repeat":
+            if not isinstance(value, bool):
+                raise StudyError(f"{here}: {value!r} must be true or false")
+            kw[key] = value
         elif key == "repeats":
             kw[key] = None if value == "study" else _whole(value, here + ' (or "study")', 1)
         else:
@@ -151,11 +176,13 @@ def _dump(t: Tuning) -> dict:
         out[k] = {"min": format_quantity(lo, unit), "max": format_quantity(hi, unit)}
     out.update(
         anti_windup=list(t.anti_windup),
+        structures=list(t.structures),
         max_simulations=t.max_simulations,
         scan=t.scan,
         seed=t.seed,
         repeats="study" if t.repeats is None else t.repeats,
         margin=t.margin,
+        every_repeat=t.every_repeat,
     )
     return out
 
@@ -189,6 +216,11 @@ def _schema() -> dict:
                 "items": {"enum": list(_ANTI_WINDUP)},
                 "description": "anti-windup options searched",
             },
+            "structures": {
+                "type": "array",
+                "items": {"enum": list(STRUCTURES)},
+                "description": "controller structures ([controller].structure) searched with the gains",
+            },
             "max_simulations": whole(1, "full-model step tests per design"),
             "scan": whole(1, "first-stage candidates per anti-windup option"),
             "seed": whole(0, "seed of the Sobol scan"),
@@ -199,6 +231,11 @@ def _schema() -> dict:
                 "exclusiveMaximum": 1,
                 "default": 0.1,
                 "description": "fraction of each requirement's bound the tuning keeps clear of",
+            },
+            "every_repeat": {
+                "type": "boolean",
+                "default": True,
+                "description": "score each step requirement on the worst repeat (<metric>_worst), not the last",
             },
         },
     }
