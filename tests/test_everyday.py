@@ -110,7 +110,7 @@ def test_simulate_sine_takes_the_study_amplitude_unless_given(tmp_path, monkeypa
     """Item 2: no hidden 1 mm: the study's [tests] sine_amplitude, or --amplitude (with units)."""
     import re
 
-    import explorer.cli.cmd_simulate as sim
+    import explorer.physics.transient as sim  # the record explorer simulate prints runs it
 
     text = (ROOT / "studies" / "paper.toml").read_text(encoding="utf-8")
     text, n = re.subn(r"(?m)^sine_amplitude = .*$", 'sine_amplitude = "0.4 mm"', text)

@@ -14,13 +14,11 @@ from explorer.cli.common import (
 )
 from explorer.cli.options import quantity_type
 from explorer.cli.plausible import check_plausible
-from explorer.core.errors import EXIT_OK, EXIT_SIMULATIONS_FAILED, StudyError
+from explorer.core.errors import EXIT_OK, EXIT_SIMULATIONS_FAILED
 from explorer.core.io import dumps
 from explorer.core.outdir import OutputError, check_output_file
 from explorer.inputs.study import load_study
-from explorer.inputs.study.tests import resolve_tests
-from explorer.physics.transient import SineTest, StepTest, simulate
-from explorer.physics.transient.grid import check_output_grid
+from explorer.pipeline.one_design import simulate_record
 from explorer.plots.time_histories import write_time_history_html
 
 
@@ -63,69 +61,29 @@ def with_controller(study, system, args, tune_option: bool = True):
     return system, controller_used(system.controller, "fixed"), fixed_gains_note(study, tune_option)
 
 
-def _grid_advice(message: str, test, source) -> str:
-    """The grid check's message with its advice said for this command: the output step is the
-    study's ``[solver] output_step`` (the command line has no option for it); a sine too long
-    for the grid can also be a higher ``--sine``."""
-    if "; set output_step" not in message:
-        return message
-    message = message.replace("; set output_step", "; set the study's [solver] output_step", 1)
-    message += f" (in {source}; the command line has no option for it)"
-    if test.kind == "sine" and "lasts" in message:
-        message += ", or give a higher --sine"
-    return message
-
-
 def run(args) -> int:
     check_plausible(args)  # values given with a unit too (--d "1e-300 mm")
-    study, des, rec, system = design_and_system(args)
-    X_max = study.main_stage.max_stroke
-    if args.step is not None:
-        if not 0 < args.step <= X_max * (1 + 1e-12):
-            raise StudyError(
-                f"--step {args.step * 1e3:g} mm: the step must be > 0 and at most the stroke, "
-                f"{X_max * 1e3:g} mm"
-            )
-        test = StepTest(step=args.step)
-    else:
-        # the study's sine amplitude unless --amplitude is given (no hidden 1 mm)
-        amplitude = args.amplitude if args.amplitude is not None else resolve_tests(study).sine_amplitude
-        where = "--amplitude" if args.amplitude is not None else f"{study.source}: [tests] sine_amplitude"
-        if not 0 < amplitude <= X_max * (1 + 1e-12):
-            raise StudyError(
-                f"{where} {amplitude * 1e3:g} mm: the sine amplitude must be > 0 and at most "
-                f"the stroke, {X_max * 1e3:g} mm"
-            )
-        test = SineTest(frequency=args.sine, amplitude=amplitude)
-    sol = study.solver  # a grid too coarse or too long for the test: refused, with what works
-    try:
-        check_output_grid(
-            test, sol.output_step, study.main_stage.max_velocity, f"{study.source} {test.kind} test"
-        )
-    except StudyError as exc:
-        raise StudyError(_grid_advice(str(exc), test, study.source)) from None
-    if args.plot:
-        check_output_file(args.plot, "--plot")
-    system, controller, note = with_controller(study, system, args)
-    res = simulate(system, test)
-    out = {
-        "success": bool(res.success),
-        "message": res.message,
-        **res.metrics,
-        "design": {k: rec[k] for k in ("bender", "A_r0_mm2", "d_mm", "x0_mm", "x_max_mm")},
-        "controller": controller,
-        "controller_note": note,
-        "wall_s": res.stats.get("wall_s"),
-    }
+    study = load_study(args.study)
+    out, res, des = simulate_record(
+        study,
+        design_of(args),
+        step=args.step,
+        sine=args.sine if args.step is None else None,
+        amplitude=args.amplitude,
+        tune=bool(getattr(args, "tune", False)),
+        before_run=(lambda: check_output_file(args.plot, "--plot")) if args.plot else None,
+    )
+    test_kind = "step" if args.step is not None else "sine"
     if args.plot:
         try:
-            write_time_history_html(res, args.plot, title=f"{des.label}: {test.kind} test")
+            write_time_history_html(res, args.plot, title=f"{des.label}: {test_kind} test")
         except OSError as exc:  # e.g. a directory that cannot hold files (/proc), a full disk
             raise OutputError(f"--plot {args.plot}: cannot write the file ({exc.strerror or exc})") from None
     if args.json:
         print(dumps(out))
     else:
-        print(f"{des.label}, {test.kind} test: {'success' if res.success else 'FAILED'} ({res.message})")
+        print(f"{des.label}, {test_kind} test: {'success' if res.success else 'FAILED'} ({res.message})")
+        controller, note = out["controller"], out["controller_note"]
         say(controller_line(controller))
         if note:
             say(note)

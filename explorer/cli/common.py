@@ -7,6 +7,7 @@ import sys
 import textwrap
 
 from explorer.cli.options import quantity_type
+from explorer.pipeline.one_design import GAINS_SHOWN, controller_used, fixed_gains_note
 
 __all__ = [
     "design_arguments",
@@ -119,13 +120,8 @@ def print_table(frame, columns, file=None, width: int = CONSOLE_WIDTH) -> None:
 
 # ---- the controller a command simulates with ------------------------------------------------------
 
-#: the gains shown, in the units of the study file: (key, Controller field, factor from SI, unit)
-_GAINS = (
-    ("K_p_V_per_mm", "K_p", 1e-3, "V/mm"),
-    ("K_I_V_per_mm_s", "K_I", 1e-3, "V/(mm*s)"),
-    ("K_D_V_s_per_mm", "K_D", 1e-3, "V*s/mm"),
-    ("filter_coefficient_per_s", "filter_coefficient", 1.0, "1/s"),
-)
+#: the gains shown (explorer.pipeline.one_design: the record the serve endpoints share)
+_GAINS = GAINS_SHOWN
 
 
 def tune_argument(p: argparse.ArgumentParser) -> None:
@@ -139,17 +135,6 @@ def tune_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
-def controller_used(controller, source: str) -> dict:
-    """What a command reports of the controller it simulated with (``--json``: ``controller``):
-    ``source`` (``"fixed"``: the study's [controller]; ``"tuned"``), the gains in the study
-    file's units and ``anti_windup``."""
-    out = {"source": source}
-    for key, field, factor, _unit in _GAINS:
-        out[key] = float(getattr(controller, field)) * factor
-    out["anti_windup"] = str(getattr(controller, "anti_windup", ""))
-    return out
-
-
 def controller_line(info: dict) -> str:
     """One console line: ``controller (fixed: the study's [controller]): K_p 9 V/mm, ...``."""
     what = "tuned for this design" if info["source"] == "tuned" else "fixed: the study's [controller]"
@@ -158,15 +143,3 @@ def controller_line(info: dict) -> str:
         for key, field, _f, unit in _GAINS
     )
     return f"controller ({what}): {gains}, anti-windup {info['anti_windup']}"
-
-
-def fixed_gains_note(study, tune_option: bool = True) -> str | None:
-    """The one-line note when the study's ``[tuning] mode`` is "auto" (explorer run tunes each
-    design) but the command used the study's fixed [controller] gains; None otherwise."""
-    if not getattr(getattr(study, "tuning", None), "auto", False):
-        return None
-    how = "--tune (or explorer.tune) gives" if tune_option else "explorer.tune(study, design) or run give"
-    return (
-        f'note: [tuning] mode is "auto" (explorer run tunes each design); these are the study\'s fixed '
-        f"[controller] gains: {how} the tuned ones"
-    )

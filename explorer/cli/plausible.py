@@ -4,14 +4,12 @@
 (``--d 1e-300``); a value written with its unit (``--d "1e-300 mm"``) was taken as it stood and
 gave nonsense (an opening of 3·10²⁹³ mm, 5644 dB for ``--amplitude "1e-300 mm"``) or a
 ZeroDivisionError (``--Ar0 "1e300 mm^2"``). :func:`check_plausible` applies the option's range,
-with the same factor :data:`explorer.cli.options.SLACK` either side, whatever the unit.
+with the same factor :data:`explorer.core.quantities.SLACK` either side, whatever the unit.
 """
 
 from __future__ import annotations
 
-from explorer.cli.options import QUANTITY_OPTIONS, SLACK
-from explorer.core.errors import UnitError
-from explorer.core.units import parse_quantity
+from explorer.core.quantities import check_plausible_value
 
 __all__ = ["check_plausible", "OPTION_ATTRS"]
 
@@ -30,13 +28,4 @@ def check_plausible(args, options=tuple(OPTION_ATTRS)) -> None:
     """UnitError (one line: the option, its value in the option's unit, the plausible range)
     for a quantity option of ``args`` outside its plausible range."""
     for opt in options:
-        v = getattr(args, OPTION_ATTRS[opt], None)
-        q = QUANTITY_OPTIONS.get(opt)
-        if v is None or q is None or (v == 0 and q.zero_ok):
-            continue
-        x = v / parse_quantity(f"1 {q.unit}", q.si)
-        if not q.low / SLACK <= x <= q.high * SLACK:
-            raise UnitError(
-                f"{opt} = {x:.3g} {q.unit} is not a plausible {q.what}: expected about "
-                f"{q.low:g}-{q.high:g} {q.unit} (a factor {SLACK:g} beyond is accepted)"
-            )
+        check_plausible_value(opt, getattr(args, OPTION_ATTRS[opt], None))
