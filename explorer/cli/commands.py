@@ -56,6 +56,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "schema": ("explorer.cli.cmd_schema", "print the JSON Schema of a study file"),
     "calibrate": ("explorer.cli.cmd_calibrate", "fit the model's open parameters to measured responses"),
+    "serve": ("explorer.cli.cmd_serve", "the live design explorer in the browser (needs the serve extra)"),
 }
 
 DESCRIPTION = (
