@@ -63,6 +63,16 @@ def _warm(service) -> None:
         pass
 
 
+def _QuietHandler(base):
+    """Werkzeug's request handler without a log line per request (the page polls)."""
+
+    class Quiet(base):
+        def log_request(self, *args, **kw):
+            pass
+
+    return Quiet
+
+
 def serve(
     source=None,
     *,
@@ -76,7 +86,7 @@ def serve(
 ) -> int:
     """Run the server until Ctrl-C (or ``SIGTERM``); returns the exit status. ``ready(url)`` is
     called once it listens."""
-    from werkzeug.serving import make_server
+    from werkzeug.serving import WSGIRequestHandler, make_server
 
     from explorer.core.outdir import OutputLock
     from explorer.serve.app import create_app
@@ -92,7 +102,9 @@ def serve(
     try:
         app = create_app(service)
         try:
-            server = make_server(host, port, app.server, threaded=True)
+            server = make_server(
+                host, port, app.server, threaded=True, request_handler=_QuietHandler(WSGIRequestHandler)
+            )
         except OSError as exc:
             from explorer.core.errors import ExplorerError
 

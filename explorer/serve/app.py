@@ -69,6 +69,7 @@ def _slider(id_: str, lo: float, hi: float, value: float, label: str, unit: str)
                             value=value,
                             step=(hi - lo) / 1000,
                             marks=None,
+                            allow_direct_input=False,
                             updatemode="drag",
                             tooltip={"always_visible": False},
                         ),
@@ -89,37 +90,24 @@ def _slider(id_: str, lo: float, hi: float, value: float, label: str, unit: str)
 
 
 def _map_figure(sl: dict, point, bender: str) -> dict:
-    """The feasibility map of the slice (plain plotly.js dict: no per-property validation)."""
-    z = [[1.0 if f else 0.0 for f in row] for row in sl["feasible"]]
-    text = [
-        [
-            f"stroke margin {m:.3g} µm" + (f"<br>violated: {v.replace(';', ', ')}" if v else "<br>feasible")
-            for m, v in zip(mrow, vrow)
-        ]
-        for mrow, vrow in zip(sl["stroke_margin_um"], sl["violated"])
-    ]
+    """The feasibility map of the slice (plain plotly.js dict: no per-property validation); the
+    hover shows the stroke margin (eq 31) of each cell."""
+    z = sl["feasible"].astype(float).tolist()
+    margin = [[round(float(m), 4) for m in row] for row in sl["stroke_margin_um"]]
     return {
         "data": [
             {
                 "type": "heatmap",
-                "x": list(map(float, sl["A_r0_mm2"])),
-                "y": list(map(float, sl["d_mm"])),
+                "x": [float(v) for v in sl["A_r0_mm2"]],
+                "y": [float(v) for v in sl["d_mm"]],
                 "z": z,
-                "text": text,
-                "hovertemplate": "A_r0 %{x:.4g} mm², d %{y:.4g} mm<br>%{text}<extra></extra>",
+                "customdata": margin,
+                "hovertemplate": "A_r0 %{x:.4g} mm², d %{y:.4g} mm<br>stroke margin %{customdata:.3g} µm"
+                "<extra></extra>",
                 "colorscale": [[0, "#f4c7c3"], [1, "#b7e1cd"]],
                 "zmin": 0,
                 "zmax": 1,
                 "showscale": False,
-            },
-            {
-                "type": "scatter",
-                "x": [point[0]],
-                "y": [point[1]],
-                "mode": "markers",
-                "marker": {"size": 14, "color": "#222", "symbol": "x"},
-                "name": "this design",
-                "hoverinfo": "skip",
             },
         ],
         "layout": {
@@ -130,6 +118,23 @@ def _map_figure(sl: dict, point, bender: str) -> dict:
             "height": 420,
             "showlegend": False,
             "uirevision": "map",
+            # the current design: a shape, so that moving it redraws the shape only (relayout)
+            "shapes": [
+                {
+                    "type": "circle",
+                    "xref": "x",
+                    "yref": "y",
+                    "xsizemode": "pixel",
+                    "ysizemode": "pixel",
+                    "xanchor": point[0],
+                    "yanchor": point[1],
+                    "x0": -8,
+                    "x1": 8,
+                    "y0": -8,
+                    "y1": 8,
+                    "line": {"color": "#111", "width": 3},
+                }
+            ],
         },
     }
 
@@ -234,7 +239,7 @@ def _pinned_table(pinned: list):
             for p in pinned:
                 t = next((t for t in p["tests"] if t["label"] == lab), None)
                 vals.append(_fmt((t or {}).get("metrics", {}).get(m), ".4g") if t else "")
-            if any(vals):
+            if any(v not in ("", "—") for v in vals):
                 body.append(html.Tr([html.Th(f"{m} at {lab}")] + [html.Td(v) for v in vals]))
     return html.Table([html.Thead(head), html.Tbody(body)], className="pinned")
 
@@ -251,7 +256,10 @@ def _recommendation_card(rec: dict | None, files: dict):
     return html.Div(
         [
             html.H4("Recommendation"),
-            html.Div(" ".join(rec.get("sentences") or []), className="recommendation-text"),
+            html.P(
+                html.B((rec.get("sentences") or [""])[0].split(". ")[0] + "."),
+                className="recommendation-text",
+            ),
             html.Iframe(
                 srcDoc=f"<style>body{{font-family:system-ui;font-size:13px}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:2px 6px}}</style>{body}",
                 style={"width": "100%", "height": "260px", "border": "0"},
@@ -342,6 +350,9 @@ def create_app(service: Service) -> dash.Dash:
                             html.P(id="violated"),
                             html.P(id="yield"),
                             dcc.Graph(id="map", config={"displaylogo": False}),
+                            dcc.Store(id="map-key"),
+                            dcc.Store(id="map-point"),
+                            dcc.Store(id="map-moved"),
                         ],
                         style={**_BOX, "flex": "1.4", "min-width": "420px"},
                     ),
@@ -401,6 +412,8 @@ def create_app(service: Service) -> dash.Dash:
             Output("violated", "children"),
             Output("yield", "children"),
             Output("map", "figure"),
+            Output("map-key", "data"),
+            Output("map-point", "data"),
         ],
         [
             Input("A_r0-slider", "value"),
@@ -414,10 +427,12 @@ def create_app(service: Service) -> dash.Dash:
             Input("map", "clickData"),
             *[Input(i, "value") for i in stage_ids],
         ],
+        State("map-key", "data"),
     )
-    def panel(A_s, A_f, d_s, d_f, x_s, x_f, rule, bender, click, *stage_vals):
+    def panel(A_s, A_f, d_s, d_f, x_s, x_f, rule, bender, click, *stage_vals_and_key):
+        *stage_vals, shown = stage_vals_and_key
         trig = dash.ctx.triggered_id
-        n_out = 7 + len(PANEL_ROWS) + 3
+        n_out = 7 + len(PANEL_ROWS) + 5
         keep = [dash.no_update] * n_out
 
         def num(text, name):
@@ -456,19 +471,37 @@ def create_app(service: Service) -> dash.Dash:
         )
         y = live["yield"]
         ytxt = "yield: —" if y is None else f"yield under the study's tolerances: {y * 100:.1f} %"
+        key = f"{id(st)}|{bender}|{x0!r}"
+        same = dash.no_update
         return [
-            A,
-            f"{A:.6g}",
-            d,
-            f"{d:.6g}",
-            min(max(x_um, x0_lo), x0_hi),
+            A if trig != "A_r0-slider" else same,
+            f"{A:.6g}" if trig != "A_r0-field" or f"{A:.6g}" != A_f else same,
+            d if trig != "d-slider" else same,
+            f"{d:.6g}" if trig != "d-field" or f"{d:.6g}" != d_f else same,
+            min(max(x_um, x0_lo), x0_hi) if trig != "x0-slider" else same,
             f"{x_um:.6g}",
             "",
-            *[_fmt(rec.get(key), fmt) for key, _l, _u, fmt in PANEL_ROWS],
+            *[_fmt(rec.get(k), fmt) for k, _l, _u, fmt in PANEL_ROWS],
             words,
             ytxt,
-            _map_figure(live["slice"], (A, d), bender),
+            # the map is sent again only when its slice changed; a move of the point alone is
+            # drawn in the page (the clientside callback below: no heatmap redrawn)
+            _map_figure(live["slice"], (A, d), bender) if key != shown else same,
+            key,
+            [A, d],
         ]
+
+    app.clientside_callback(
+        """function (pt) {
+            const gd = document.querySelector('#map .js-plotly-plot');
+            if (pt && gd && gd.layout && (gd.layout.shapes || []).length) {
+                window.Plotly.relayout(gd, {'shapes[0].xanchor': pt[0], 'shapes[0].yanchor': pt[1]});
+            }
+            return pt;
+        }""",
+        Output("map-moved", "data"),
+        Input("map-point", "data"),
+    )
 
     def _design_of(A, d, x_s, rule, bender, stage_vals):
         st = src.with_inputs({(s, k): v for (s, k, _u, _l), v in zip(EDITABLE, stage_vals)})
