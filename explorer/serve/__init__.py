@@ -117,9 +117,10 @@ def serve(
         if ready is not None:
             ready(url)
         try:
-            server.serve_forever(poll_interval=0.2)
+            server.serve_forever(poll_interval=0.2)  # werkzeug's returns on Ctrl-C
         except KeyboardInterrupt:
-            print("explorer serve: stopping", file=sys.stderr, flush=True)
+            pass
+        print("explorer serve: stopping (the running job is ended)", file=sys.stderr, flush=True)
     finally:
         service.jobs.shutdown()
         if server is not None:

@@ -689,6 +689,10 @@ def _routes(app, service: Service) -> None:
             abort(404)
         return send_from_directory(job.out_dir, name)  # refuses paths outside the run's folder
 
+    @server.route("/api/<path:rest>", methods=["GET", "POST", "PUT", "DELETE", "PATCH"])
+    def api_unknown(rest):
+        return _error(f"no endpoint /api/{rest[:80]}: /api/evaluate, /api/simulate, /api/runs", 404)
+
     @server.errorhandler(404)
     def not_found(_e):
         if request.path.startswith("/api/"):

@@ -119,6 +119,7 @@ class Job:
             "progress": self.progress(),
             "files": self.files(),
             "out_dir": str(self.out_dir),
+            "pid": self.process.pid if self.process is not None and self.status == "running" else None,
         }
 
 
