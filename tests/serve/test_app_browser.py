@@ -156,6 +156,11 @@ def test_the_page_through_every_step(server, capsys):
 
             # Simulate: the step response drawn; a second press answers from the cache within 2 s
             page.click("#simulate")
+            # a design not simulated before shows its progress, run by run
+            page.wait_for_function(
+                "/simulating .* of 6 runs done/.test(document.querySelector('#sim-status').textContent)",
+                timeout=120_000,
+            )
             page.wait_for_function(
                 "document.querySelector('#sim-status').textContent.startsWith('done')", timeout=240_000
             )
