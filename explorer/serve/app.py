@@ -461,6 +461,10 @@ def create_app(service: Service) -> dash.Dash:
             out = keep[:]
             out[6] = str(exc)
             return out
+        except (ArithmeticError, ValueError, TypeError) as exc:  # a value the checks let through
+            out = keep[:]
+            out[6] = f"this design cannot be evaluated ({type(exc).__name__}: {str(exc)[:120]})"
+            return out
         rec = live["record"]
         x_um = rec["x0_mm"] * 1e3
         violated = rec.get("violated") or []
@@ -530,6 +534,8 @@ def create_app(service: Service) -> dash.Dash:
             sid = service.start_simulation(*_design_of(A, d, x_s, rule, bender, stage_vals))
         except ExplorerError as exc:
             return dash.no_update, True, f"error: {exc}"
+        except (ArithmeticError, ValueError, TypeError) as exc:
+            return dash.no_update, True, f"error: this design cannot be simulated ({type(exc).__name__})"
         return sid, False, "running…"
 
     @app.callback(
