@@ -76,10 +76,17 @@ def test_no_design_meets_and_each_trade_off_is_checked_by_rerunning_its_relaxed_
     assert rec["nearest_miss"] is not None
     rows = [r for r in rec["trade_offs"] if r.get("design") and r.get("kind") == "requirement"]
     assert rows, rec["trade_offs"]
-    for row in rows:  # each row: the study with what it relaxes, run again
+    for row in rows:  # each row: the study with what it relaxes, run again, its design confirmed by name
         relax = [x for x in [row, *row["together_with"]] if x["kind"] == "requirement"]
         extra = "\n".join(f'{x["relaxes"]} = "{x["to"]}"' for x in relax)
-        res2, _ = _run(tmp_path, f"relaxed_{row['relaxes']}", "<= 0.001", extra)
-        admitted = row["design"]["rank"]
-        assert admitted in res2.search.outcomes, (row, res2.search.table())
-        assert res2.search.outcomes[admitted].passes(res2.requirements), row
+        d = row["design"]
+        extra += (
+            f'\n[[reference_designs]]\nname = "admitted"\nA_r0 = "{d["A_r0_mm2"]!r} mm^2"\n'
+            f'd = "{d["d_mm"]!r} mm"\nbender = "{d["bender"]}"\nx0 = "{d["x0_mm"]!r} mm"\n'
+        )
+        name = f"relaxed_{row['relaxes']}"
+        res2, rec2 = _run(tmp_path, name, "<= 0.001", extra)
+        assert rec2["status"] == "meets", (row, rec2.get("answer"))
+        # the admitted design itself, confirmed again as a reference design: every requirement met
+        ref = pd.read_csv(tmp_path / name / "confirmed.csv").query("source == 'reference'")
+        assert len(ref) == 1 and _meets_every_row(tmp_path / name, int(ref["rank"].iloc[0])), row
