@@ -38,14 +38,20 @@ def add_arguments(r) -> None:
     )
 
 
-def confirmed_what(sources) -> str:
+def confirmed_what(sources, rounds: int | None = None) -> str:
     """What the confirmed designs are, from their ``source`` column: "the top 5 designs, the
     optimiser's optimum and 1 reference design of the study" (a reference design is not one of
-    the top designs)."""
+    the top designs); with the search's ``rounds``: "the 11 designs of 4 search rounds, ..."."""
     sources = list(sources)
     n_opt, n_ref = sources.count("optimiser"), sources.count("reference")
     n_top = len(sources) - n_opt - n_ref
-    parts = [f"the top {n_top} design{'s' if n_top != 1 else ''}"] if n_top else []
+    s = "s" if n_top != 1 else ""
+    if rounds is not None:
+        parts = (
+            [f"the {n_top} design{s} of {rounds} search round{'s' if rounds != 1 else ''}"] if n_top else []
+        )
+    else:
+        parts = [f"the top {n_top} design{s}"] if n_top else []
     if n_opt:
         parts.append("the optimiser's optimum")
     if n_ref:
@@ -100,7 +106,9 @@ def run(args) -> int:
         print_table(res.study_result.top, SUMMARY_COLUMNS)
     else:
         n_tests = len(res.tasks) // max(len(res.confirmed), 1)
-        what = confirmed_what(res.confirmed["source"])
+        what = confirmed_what(
+            res.confirmed["source"], res.search.n_rounds if res.search is not None else None
+        )
         say(
             f"confirmed {what} with {n_tests} full-model tests each "
             f"({res.computed} simulations run, {len(res.tasks) - res.computed} from the cache):"
