@@ -13,7 +13,7 @@ from explorer.core.io import dumps, read_text_file, write_csv_atomic, write_text
 from explorer.core.outdir import OutputLock
 from explorer.inputs.calibration_file import calibrated_study_toml, load_calibration
 from explorer.inputs.study import load_study
-from explorer.plots.calibration_figures import write_calibration_html
+from explorer.plots.calibration_page import write_calibration_html
 
 
 def add_arguments(p) -> None:

@@ -43,7 +43,7 @@ EXIT_YIELD_NOT_MET = 5
 #: the run completed (no simulation failed), but no design meets the requirements: none passes
 #: every requirement on every repeat, at nominal and across the [unknowns] band, with a yield of
 #: at least [ranking] min_yield. recommendation.json has status "no design meets", the nearest
-#: miss and the computed trade-offs (explorer.analysis.search.answer); the last line says so
+#: miss and the computed trade-offs (explorer.analysis.search.tradeoffs); the last line says so
 EXIT_NO_DESIGN_MEETS = 6
 #: stopped by Ctrl-C (128 + SIGINT, the shell's convention)
 EXIT_INTERRUPTED = 130

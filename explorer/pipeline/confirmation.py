@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from explorer.pipeline.checks import STATUS_ORDER, design_status, design_verdicts, failed_requirements
-from explorer.pipeline.robust_stage import REFERENCE_SOURCE
+from explorer.pipeline.robustness import REFERENCE_SOURCE
 from explorer.pipeline.tasks import OPTIMUM_RANK, Task
 
 __all__ = ["confirm", "confirm_verdicts", "final_ranking", "design_source", "VERDICT_COLUMNS"]

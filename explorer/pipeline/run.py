@@ -5,7 +5,7 @@
 metrics against ``[requirements]`` and writes ``ranked.csv`` (confirmed designs first),
 ``confirmed.csv``, ``study.json``, the time histories, the cache and ``report.html``. The run is
 the list of stages in :func:`_run` (:mod:`explorer.pipeline.stages`), each a function of the
-:class:`~explorer.pipeline.context.RunContext` returning a typed result.
+:class:`~explorer.pipeline.run_context.RunContext` returning a typed result.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from explorer.core.outdir import OutputLock
-from explorer.pipeline.context import RunContext, open_context
 from explorer.pipeline.memo import cached_report
 from explorer.pipeline.report.write import write_run_report
+from explorer.pipeline.run_context import RunContext, open_context
 from explorer.pipeline.stages import (
     answer_stage,
     bands_stage,
@@ -54,11 +54,11 @@ class PipelineResult:
     timings: dict[str, float] = field(default_factory=dict)  # stage -> wall seconds
     requirements: tuple = ()  # the requirements in force (explorer.inputs.study.requirements.Requirement)
     recommendation: dict | None = None  # recommendation.json (explorer.analysis.robust.recommendation)
-    robust: Any = None  # explorer.pipeline.robust_stage.RobustStage (yields, candidates, references)
+    robust: Any = None  # explorer.pipeline.robustness.RobustStage (yields, candidates, references)
     bands: dict[int, Any] = field(default_factory=dict)  # rank -> BandResult over the unknowns
     tuned: dict[int, dict] = field(default_factory=dict)  # rank -> tuning record
     search: Any = None  # explorer.analysis.search.SearchResult with [search]
-    answer: dict | None = None  # explorer.analysis.search.answer: status, nearest miss, trade-offs
+    answer: dict | None = None  # explorer.analysis.search.tradeoffs: status, nearest miss, trade-offs
 
     @property
     def n_failures(self) -> int:

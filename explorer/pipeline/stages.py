@@ -1,6 +1,6 @@
 """The stages of a run, in the order :func:`explorer.pipeline.run.run_pipeline` calls them.
 
-Each stage is a function of the :class:`~explorer.pipeline.context.RunContext` and of the typed
+Each stage is a function of the :class:`~explorer.pipeline.run_context.RunContext` and of the typed
 results of the stages before it, and returns its own. Where the simulations run is decided in one
 place (:func:`pool_stage`, after :mod:`explorer.pipeline.scheduling`): the confirmation and the
 bands of its designs go to the pool, in the background, when the run has one; everything else
@@ -17,7 +17,6 @@ from explorer.analysis.survey.study_survey import run_study
 from explorer.core.io import dumps, write_csv_atomic, write_text_atomic
 from explorer.inputs.study import resolved_study_json
 from explorer.pipeline.confirmation import confirm, confirm_verdicts, final_ranking
-from explorer.pipeline.context import Answer, Bands, Confirmation, Optimum, Plan, RunContext, Survey
 from explorer.pipeline.controllers import (
     add_band_columns,
     add_tuning_columns,
@@ -30,7 +29,8 @@ from explorer.pipeline.controllers import (
 from explorer.pipeline.datasheets import run_datasheets
 from explorer.pipeline.executors import prewarm, run_tasks
 from explorer.pipeline.memo import cached_optimise
-from explorer.pipeline.robust_stage import robust_stage
+from explorer.pipeline.robustness import robust_stage
+from explorer.pipeline.run_context import Answer, Bands, Confirmation, Optimum, Plan, RunContext, Survey
 from explorer.pipeline.scheduling import Background
 from explorer.pipeline.tasks import OPTIMUM_RANK, build_tasks, code_version, design_tasks
 from explorer.pipeline.thresholds import design_thresholds
@@ -369,7 +369,7 @@ def bands_stage(
 
 def answer_stage(ctx: RunContext, survey: Survey, search) -> Answer | None:
     """The search's answer: ``status``, the nearest miss, the computed trade-offs, one sentence
-    (:func:`explorer.analysis.search.answer`); None without a search. When a design meets, the
+    (:func:`explorer.analysis.search.tradeoffs`); None without a search. When a design meets, the
     recommendation is made among those that meet (the confirmation stage attaches the answer)."""
     if search is None:
         return None

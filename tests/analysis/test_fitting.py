@@ -22,7 +22,7 @@ from explorer.analysis.calibration.fitting import (
 from explorer.inputs.calibration_file import calibrated_study_toml, calibration_from_dict, load_calibration
 from explorer.physics.transient import SineTest, StepTest, simulate
 from explorer.physics.unknowns import Unknown, apply_unknowns, unknown_by_name
-from explorer.plots.calibration_figures import calibration_page
+from explorer.plots.calibration_page import calibration_page
 
 EXAMPLE = ROOT / "studies" / "calibration" / "paper_rig.toml"
 

@@ -13,7 +13,7 @@ from explorer.analysis.survey.grid_sweep import sweep
 from explorer.analysis.survey.study_survey import run_study
 from explorer.core.errors import StudyError
 from explorer.inputs.study import Range, study_from_dict
-from explorer.pipeline.robust_stage import reference_rows
+from explorer.pipeline.robustness import reference_rows
 
 SEAT_MARGIN = 0.3  # the rule's cap on the relative margins (X0_SEAT_MARGIN, its documented value)
 

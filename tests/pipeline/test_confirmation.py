@@ -41,7 +41,7 @@ def test_reference_designs_have_the_same_source_in_confirmed_and_requirements_cs
     """requirements.csv labelled a [[reference_designs]] row (negative rank) ``source = sweep``
     while confirmed.csv said ``reference``: one rule (confirm.design_source) for both."""
     from explorer.pipeline.confirmation import confirm, confirm_verdicts, design_source
-    from explorer.pipeline.robust_stage import REFERENCE_SOURCE
+    from explorer.pipeline.robustness import REFERENCE_SOURCE
     from explorer.pipeline.tasks import OPTIMUM_RANK, Task
 
     cols = {

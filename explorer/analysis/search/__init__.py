@@ -5,12 +5,14 @@ requirements, or the nearest miss and the computed trade-offs).
 * :mod:`.outcomes`: what the full model said about one design (:class:`Outcome`), the margins;
 * :mod:`.surrogate`: the model of the outcomes (scikit-learn: Gaussian processes or trees);
 * :mod:`.loop`: :func:`run_search`, the rounds, the stop;
-* :mod:`.answer`: :func:`answer`, :func:`attach_answer`, :func:`exit_status`.
+* :mod:`.tradeoffs`: :func:`answer`, :func:`attach_answer`, :func:`exit_status`.
 """
 
 from __future__ import annotations
 
-from explorer.analysis.search.answer import (
+from explorer.analysis.search.loop import Round, SearchResult, run_search
+from explorer.analysis.search.outcomes import Outcome, failed_outcome, outcome_from_runs, requirement_margin
+from explorer.analysis.search.tradeoffs import (
     MEETS,
     NO_DESIGN_MEETS,
     YieldModel,
@@ -20,8 +22,6 @@ from explorer.analysis.search.answer import (
     relax_requirement,
     relaxed_requirements,
 )
-from explorer.analysis.search.loop import Round, SearchResult, run_search
-from explorer.analysis.search.outcomes import Outcome, failed_outcome, outcome_from_runs, requirement_margin
 
 __all__ = [
     "Outcome",

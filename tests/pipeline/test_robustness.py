@@ -1,4 +1,4 @@
-"""The robust part of a run (explorer.pipeline.robust_stage; issue 12) on the paper's study:
+"""The robust part of a run (explorer.pipeline.robustness; issue 12) on the paper's study:
 distinct candidates, the recommendation, the paper's design as a reference with its own yield."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from explorer.analysis.robust.selection import design_distance
 from explorer.analysis.robust.tolerances import draw_samples, study_tolerances
 from explorer.analysis.survey.study_survey import run_study
 from explorer.inputs.study.tolerances import PARAMETERS
-from explorer.pipeline.robust_stage import robust_stage
+from explorer.pipeline.robustness import robust_stage
 
 
 @pytest.fixture(scope="module")

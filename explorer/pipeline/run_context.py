@@ -111,7 +111,7 @@ class Survey:
     """The sweep, ranked, with the robust stage's yields and candidates (None without tolerances)."""
 
     result: Any  # explorer.analysis.survey.study_survey.StudyResult
-    robust: Any  # explorer.pipeline.robust_stage.RobustStage | None
+    robust: Any  # explorer.pipeline.robustness.RobustStage | None
 
 
 @dataclass
