@@ -100,57 +100,10 @@ def confirm(
     means) and ``failed_metrics`` (the metrics failed, each once). ``requirements``: the requirements in force, one per (metric, test)
     (:func:`explorer.inputs.study.requirements.study_requirements`). ``optimum`` (the optimiser's record)
     is the design of the tasks of rank :data:`OPTIMUM_RANK`."""
-    rows = []
-    for rank, ts in _by_rank(tasks).items():
-        source = design_source(rank, optimum)
-        if source == "optimiser":
-            base = {**optimum, "pareto_rank": 1}
-        else:
-            base = ranked[ranked["rank"] == rank].iloc[0].to_dict()
-        row = {
-            "rank": rank,
-            "source": source,
-            "bender": base["bender"],
-            "A_r0_mm2": base["A_r0_mm2"],
-            "d_mm": base["d_mm"],
-            "x0_mm": base["x0_mm"],
-            "x_max_mm": base["x_max_mm"],
-            "qvr_max_lpm": base["qvr_max_lpm"],
-            "stroke_margin_um": base["stroke_margin_um"],
-            "force_margin_N": base["force_margin_N"],
-            "q_null_lpm": base["q_null_lpm"],
-            "pareto_rank": base["pareto_rank"],
-        }
-        failures, ok = [], True
-        for t in ts:
-            rec = _record(results, t)
-            for name, value in rec.get("metrics", {}).items():
-                row[f"{name}_at_{t.label}"] = value
-            row[f"success_at_{t.label}"] = bool(rec.get("success"))
-            row[f"history_at_{t.label}"] = rec.get("history_file", "")
-            if not rec.get("success"):
-                ok = False
-                failures.append(f"{t.label}: {rec.get('message', '')}")
-        if thresholds is not None:
-            th = thresholds.get(rank) or {}
-            row["threshold_um"], row["threshold_lower_um"] = bracket_rounded(
-                th.get("threshold_um", np.nan), th.get("threshold_lower_um", np.nan)
-            )
-        row["success"] = ok
-        row["failures"] = "; ".join(failures)
-        verdicts = _design_verdicts(results, ts, requirements)
-        status = design_status(ok, verdicts)
-        row["confirmed_status"] = status
-        row["requirements_pass"] = status == "pass"
-        row["n_requirements"] = len(verdicts)
-        row["n_met"] = sum(1 for v in verdicts if v["verdict"] == "met")
-        row["requirements_met"] = "; ".join(v["requirement"] for v in verdicts if v["verdict"] == "met")
-        row["failed_requirements"] = "; ".join(failed_requirements(verdicts))
-        # the metrics failed, each once (a console-width summary of failed_requirements)
-        row["failed_metrics"] = " ".join(
-            dict.fromkeys(v["metric"] for v in verdicts if v["verdict"] != "met")
-        )
-        rows.append(row)
+    rows = [
+        _confirmed_row(rank, ts, ranked, results, requirements, optimum, thresholds)
+        for rank, ts in _by_rank(tasks).items()
+    ]
     table = pd.DataFrame(rows)
     if len(table):
         status = table.pop("confirmed_status")
@@ -159,6 +112,66 @@ def confirm(
         table = table.assign(_s=key).sort_values(["_s", "rank"], kind="stable").drop(columns="_s")
         table = table.reset_index(drop=True)
     return table
+
+
+#: the simplified model's columns of a confirmed row
+_DESIGN_COLUMNS = (
+    "bender",
+    "A_r0_mm2",
+    "d_mm",
+    "x0_mm",
+    "x_max_mm",
+    "qvr_max_lpm",
+    "stroke_margin_um",
+    "force_margin_N",
+    "q_null_lpm",
+    "pareto_rank",
+)
+
+
+def _confirmed_row(rank, ts, ranked, results, requirements, optimum, thresholds) -> dict:
+    """One design's row of :func:`confirm`: its design columns, every test's metrics, the
+    threshold and the verdicts."""
+    source = design_source(rank, optimum)
+    if source == "optimiser":
+        base = {**optimum, "pareto_rank": 1}
+    else:
+        base = ranked[ranked["rank"] == rank].iloc[0].to_dict()
+    row = {"rank": rank, "source": source, **{c: base[c] for c in _DESIGN_COLUMNS}}
+    failures, ok = [], True
+    for t in ts:
+        rec = _record(results, t)
+        for name, value in rec.get("metrics", {}).items():
+            row[f"{name}_at_{t.label}"] = value
+        row[f"success_at_{t.label}"] = bool(rec.get("success"))
+        row[f"history_at_{t.label}"] = rec.get("history_file", "")
+        if not rec.get("success"):
+            ok = False
+            failures.append(f"{t.label}: {rec.get('message', '')}")
+    if thresholds is not None:
+        th = thresholds.get(rank) or {}
+        row["threshold_um"], row["threshold_lower_um"] = bracket_rounded(
+            th.get("threshold_um", np.nan), th.get("threshold_lower_um", np.nan)
+        )
+    row["success"] = ok
+    row["failures"] = "; ".join(failures)
+    row.update(_verdict_columns(ok, _design_verdicts(results, ts, requirements)))
+    return row
+
+
+def _verdict_columns(ok: bool, verdicts: list[dict]) -> dict:
+    """The verdict columns of a confirmed row: status, counts, what was met and what failed."""
+    status = design_status(ok, verdicts)
+    return {
+        "confirmed_status": status,
+        "requirements_pass": status == "pass",
+        "n_requirements": len(verdicts),
+        "n_met": sum(1 for v in verdicts if v["verdict"] == "met"),
+        "requirements_met": "; ".join(v["requirement"] for v in verdicts if v["verdict"] == "met"),
+        "failed_requirements": "; ".join(failed_requirements(verdicts)),
+        # the metrics failed, each once (a console-width summary of failed_requirements)
+        "failed_metrics": " ".join(dict.fromkeys(v["metric"] for v in verdicts if v["verdict"] != "met")),
+    }
 
 
 def confirm_verdicts(
