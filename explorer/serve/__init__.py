@@ -51,10 +51,10 @@ def _warm(service) -> None:
         study = service.study
         b = next(iter(study.benders))
         service.live(study, 0.1e-6, 1e-3, b.name, None)
+        import explorer
         from explorer.physics.transient import StepTest
 
-        explorer_api = sys.modules["explorer"]
-        explorer_api.simulate(
+        explorer.simulate(
             study,
             {"A_r0": 0.1e-6, "d": 1e-3, "bender": b.name},
             StepTest(step=1e-4, hold_time=2e-3, zero_time=1e-3),
