@@ -368,7 +368,10 @@ def create_app(service: Service) -> dash.Dash:
                     dcc.Store(id="sim-id"),
                     dcc.Store(id="sim-result"),
                     dcc.Store(id="pinned", data=[]),
-                    dcc.Interval(id="sim-poll", interval=300, disabled=True),
+                    dcc.Store(id="sim-shown"),
+                    # always on: a poll that has nothing new sends nothing (PreventUpdate); an
+                    # interval switched off and on again by two callbacks could stay off
+                    dcc.Interval(id="sim-poll", interval=300),
                     html.Div(id="sim-tests"),
                     dcc.Graph(id="response", config={"displaylogo": False}),
                     html.H4("Pinned designs"),
@@ -515,7 +518,6 @@ def create_app(service: Service) -> dash.Dash:
     @app.callback(
         [
             Output("sim-id", "data"),
-            Output("sim-poll", "disabled"),
             Output("sim-status", "children", allow_duplicate=True),
         ],
         Input("simulate", "n_clicks"),
@@ -533,41 +535,37 @@ def create_app(service: Service) -> dash.Dash:
         try:
             sid = service.start_simulation(*_design_of(A, d, x_s, rule, bender, stage_vals))
         except ExplorerError as exc:
-            return dash.no_update, True, f"error: {exc}"
+            return dash.no_update, f"error: {exc}"
         except (ArithmeticError, ValueError, TypeError) as exc:
-            return dash.no_update, True, f"error: this design cannot be simulated ({type(exc).__name__})"
-        return sid, False, "running…"
+            return dash.no_update, f"error: this design cannot be simulated ({type(exc).__name__})"
+        return sid, "running…"
 
     @app.callback(
         [
             Output("sim-status", "children"),
-            Output("sim-poll", "disabled", allow_duplicate=True),
+            Output("sim-shown", "data"),
             Output("sim-result", "data"),
             Output("sim-tests", "children"),
             Output("response", "figure"),
         ],
         Input("sim-poll", "n_intervals"),
-        [State("sim-id", "data"), State("pinned", "data")],
+        [State("sim-id", "data"), State("sim-shown", "data"), State("pinned", "data")],
         prevent_initial_call=True,
     )
-    def poll_simulation(_n, sid, pinned):
+    def poll_simulation(_n, sid, shown, pinned):
         state = service.simulations.get(sid or "")
-        if state is None:
-            return "", True, dash.no_update, dash.no_update, dash.no_update
+        if state is None or (sid == shown and state["status"] != "running"):
+            raise dash.exceptions.PreventUpdate
+        keep = dash.no_update
         if state["status"] == "running":
-            return (
-                f"{state.get('stage', '')}: {state.get('done', 0)} of {state.get('total', 0)} runs done",
-                False,
-                dash.no_update,
-                dash.no_update,
-                dash.no_update,
-            )
+            text = f"{state.get('stage', '')}: {state.get('done', 0)} of {state.get('total', 0)} runs done"
+            return text, keep, keep, keep, keep
         if state["status"] == "failed":
-            return f"error: {state.get('error', '')}", True, None, "", dash.no_update
+            return f"error: {state.get('error', '')}", sid, None, "", keep
         res = {k: state[k] for k in ("tests", "controller", "cached", "label", "record")}
         return (
             f"done: {len(res['tests'])} tests ({res['cached']} from the cache)",
-            True,
+            sid,
             res,
             _tests_table(res),
             _response_figure(res, pinned or []),
