@@ -257,7 +257,7 @@ def _recommendation_card(rec: dict | None, files: dict):
         [
             html.H4("Recommendation"),
             html.P(
-                html.B((rec.get("sentences") or [""])[0].split(". ")[0] + "."),
+                html.B((rec.get("sentences") or [""])[0].split(". ")[0].rstrip(".") + "."),
                 className="recommendation-text",
             ),
             html.Iframe(
