@@ -46,6 +46,12 @@ def _run(tmp_path, name, overshoot, extra=""):
     return res, json.loads((out / "recommendation.json").read_text())
 
 
+def _bound(record) -> str:
+    """A relaxed requirement's record as the study file writes its bound (a TOML inline table)."""
+    parts = [f"{k} = {record[k]!r}" for k in ("min", "max") if record[k] is not None]
+    return "{ " + ", ".join(parts) + " }"
+
+
 def _meets_every_row(out, rank) -> bool:
     """Every requirement of the design met in requirements.csv, read as a user would."""
     req = pd.read_csv(out / "requirements.csv")
@@ -77,8 +83,7 @@ def test_no_design_meets_and_each_trade_off_is_checked_by_rerunning_its_relaxed_
     rows = [r for r in rec["trade_offs"] if r.get("design") and r.get("kind") == "requirement"]
     assert rows, rec["trade_offs"]
     for row in rows:  # each row: the study with what it relaxes, run again, its design confirmed by name
-        relax = [x for x in [row, *row["together_with"]] if x["kind"] == "requirement"]
-        extra = "\n".join(f'{x["relaxes"]} = "{x["to"]}"' for x in relax)
+        extra = "\n".join(f"{r['requirement']} = {_bound(r)}" for r in row["relaxed_requirements"])
         d = row["design"]
         extra += (
             f'\n[[reference_designs]]\nname = "admitted"\nA_r0 = "{d["A_r0_mm2"]!r} mm^2"\n'
