@@ -557,7 +557,13 @@ def main(argv=None) -> int:
             stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
             store = load_store()  # as it is now: another group may have been measured meanwhile
             for k, v in values.items():
-                store[k] = {"value": v, "group": g, "measured": stamp, "cpus": os.cpu_count()}
+                store[k] = {
+                    "value": v,
+                    "group": g,
+                    "measured": stamp,
+                    "cpus": os.cpu_count(),
+                    "load_1min": round(os.getloadavg()[0], 1),  # a shared machine's timings read with it
+                }
             STORE.write_text(json.dumps(store, indent=1, sort_keys=True, ensure_ascii=False) + "\n")
             print(f"{g}: {len(values)} numbers in {time.perf_counter() - t:.1f} s")
     values = {k: v["value"] for k, v in store.items()}
