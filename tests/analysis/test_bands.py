@@ -14,6 +14,7 @@ from explorer.physics.unknowns import DEFAULT_UNKNOWNS
 PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"}
 
 
+@pytest.mark.slow
 def test_paper_band_spans_the_filter_cliff_while_the_largest_opening_is_firm(paper):
     _, _, system = design_system(paper, PAPER_DESIGN)  # the paper's gains, N unknown
     tests = [("0.3mm", StepTest(step=0.3e-3, repeats=1)), ("1mm", StepTest(step=1e-3, repeats=1))]

@@ -49,6 +49,7 @@ def paper_tuned(paper):
     return explorer.tune(paper, PAPER_DESIGN)
 
 
+@pytest.mark.slow
 def test_paper_design_tuned_meets_the_default_requirements_and_beats_the_fixed_gains(paper, paper_tuned):
     fixed, auto = paper_tuned.iloc[0], paper_tuned.iloc[1]
     assert fixed["controller"] == "fixed" and fixed["K_p_V_per_mm"] == 9.0  # the paper's gains (Table 4)
@@ -62,6 +63,7 @@ def test_paper_design_tuned_meets_the_default_requirements_and_beats_the_fixed_g
     assert auto["simulations"] <= 300
 
 
+@pytest.mark.slow
 def test_paper_design_tuned_clear_of_the_overshoot_bound(paper, paper_tuned):
     # the gains tuned before the margin (K_p = 12.9 V/mm, K_I = 782 V/(mm s), K_D = 0.0116
     # V s/mm, N = 4680 1/s, clamping) overshot the 0.5 mm step by 10.11 % against 10 %, and
@@ -135,6 +137,7 @@ def test_a_set_point_never_reached_on_any_repeat_is_infeasible_whatever_the_last
     ]
 
 
+@pytest.mark.slow
 def test_small_d_cmbr07_tuning_reaches_every_set_point_on_every_repeat_or_says_so(paper):
     """The optimiser's design of the paper study (7 mm spool, fail-safe x0): the tuned gains reach
     every set point on every repeat (the tuner's runs, and fresh simulations of the study's steps),
@@ -161,6 +164,7 @@ def test_small_d_cmbr07_tuning_reaches_every_set_point_on_every_repeat_or_says_s
         assert verdicts[item.split(" = ")[0]] != "met", (item, verdicts)
 
 
+@pytest.mark.slow
 def test_large_spool_tuning_reaches_every_set_point_where_the_fixed_gains_do_not(large):
     row = explorer.run_study(large).ranked.iloc[0]
     design = {"A_r0": f"{float(row.A_r0_mm2)!r} mm^2", "d": f"{float(row.d_mm)!r} mm", "bender": row.bender}
@@ -178,6 +182,7 @@ def test_large_spool_tuning_reaches_every_set_point_where_the_fixed_gains_do_not
     assert all(math.isfinite(s) for s in auto), auto
 
 
+@pytest.mark.slow
 def test_tuning_is_deterministic_and_serial_equals_parallel(paper):
     _, _, system = design_system(paper, PAPER_DESIGN)
     tests = [("0.5mm", StepTest(step=0.5e-3, repeats=1))]

@@ -273,6 +273,7 @@ def test_cli_reports_failures_in_exit_status(tmp_path, small_study_text):
 LARGE = ROOT / "studies" / "large_spool.toml"
 
 
+@pytest.mark.slow
 def test_large_spool_says_no_design_meets_the_yield_with_its_own_exit_status(tmp_path):
     out = tmp_path / "o"
     r = subprocess.run(

@@ -6,6 +6,7 @@ import json
 import math
 
 import pandas as pd
+import pytest
 from helpers.paths import ROOT
 
 import explorer
@@ -56,6 +57,7 @@ def _paper_without_requirements(tmp_path, extra=""):
     return explorer.load_study(p)
 
 
+@pytest.mark.slow
 def test_paper_study_without_requirements_is_checked_against_the_defaults(tmp_path):
     study = _paper_without_requirements(tmp_path)
     res = run_pipeline(study, tmp_path / "out", backend="serial", report=False)
@@ -100,6 +102,7 @@ def test_paper_study_without_requirements_is_checked_against_the_defaults(tmp_pa
     assert res.n_failures == 0
 
 
+@pytest.mark.slow
 def test_no_requirement_in_force_is_unchecked_never_pass(tmp_path):
     study = _paper_without_requirements(tmp_path, "[requirements]\ndefaults = false\n")
     run_pipeline(study, tmp_path / "out", backend="serial", report=False, confirm_top=1)

@@ -1,6 +1,7 @@
 """Tuning and bands in the pipeline (explorer.pipeline.controllers)."""
 
 import pandas as pd
+import pytest
 
 import explorer
 
@@ -26,6 +27,7 @@ robust = true
 """
 
 
+@pytest.mark.slow
 def test_pipeline_tunes_each_design_and_reports_its_bands(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text(SMALL_AUTO)

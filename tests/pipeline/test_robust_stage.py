@@ -25,6 +25,7 @@ def paper():
     return study, sr, rs
 
 
+@pytest.mark.slow
 def test_confirmed_candidates_are_pairwise_distinct(paper):
     study, sr, rs = paper
     c = rs.task_rows
@@ -37,6 +38,7 @@ def test_confirmed_candidates_are_pairwise_distinct(paper):
     assert set(c["bender"]) == set(rs.result.ranking.table["bender"])
 
 
+@pytest.mark.slow
 def test_recommendation_meets_the_yield_or_says_why_not(paper):
     """The paper's study under the default tolerances: no design meets the 99 % yield (the best
     keeps about 43 %: the null leakage and the bender's stroke spread); the recommendation says
@@ -54,6 +56,7 @@ def test_recommendation_meets_the_yield_or_says_why_not(paper):
     assert rec["binding_constraint"]["constraint"] in rec["text"] or "fails most often" in rec["text"]
 
 
+@pytest.mark.slow
 def test_the_papers_design_is_a_reference_with_its_own_yield(paper):
     study, sr, rs = paper
     refs = rs.recommendation["reference_designs"]
