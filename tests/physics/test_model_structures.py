@@ -82,6 +82,8 @@ def test_compensation_offset_is_its_formula_and_never_above_the_dead_band():
     assert aux[M.A_VCR] == pytest.approx(s.compensation_offset(), rel=1e-9)
     assert dydt[M.IWAL] == pytest.approx(0.0, abs=1e-6 * s.amplifier.V_max * s.amplifier.omega_n)
     assert paper_system(controller__structure="pid").compensation_offset() == 0.0
+    # what still holds each seat at null: (1 - g) of the dead band's force
+    assert s.null_seat_margin() == pytest.approx(0.4 * v_db * s.bender.K_dv, rel=1e-3)
     with pytest.raises(ValueError, match="compensation_gain"):
         Controller(compensation_gain=1.2)
 

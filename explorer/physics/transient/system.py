@@ -211,6 +211,16 @@ class TransientSystem:
         v_db = self.dead_band_voltage() if c.compensation_voltage is None else c.compensation_voltage
         return c.compensation_gain * v_db / self.amplifier.K_a
 
+    def null_seat_margin(self) -> float:
+        """Force [N] that still holds each valve on its seat at null with the controller's
+        offset in place and no hysteresis: k_rb (x_min + x0) - (p_null - p_T) pi d^2/4 -
+        K_dv K_a V_off (eqs 17, 18, 23); negative: the offset alone lifts the valve. The
+        hysteresis remnant after motion (about 3 N on a CMBR08) comes off it too, which is why
+        q_null is measured after every test."""
+        F_p = (self.null_pressure() - self.operating_point.tank_pressure) * math.pi * self.d**2 / 4.0
+        held = self.bender.k_rb * (self.pilot.x_min + self.x0) - F_p
+        return held - self.bender.K_dv * self.amplifier.K_a * self.compensation_offset()
+
     def with_frozen_compensation(self) -> TransientSystem:
         """The system with the dead band of its compensation fixed at this design's value
         (``controller.compensation_voltage``), so that a copy with another bender or x0 keeps the
@@ -400,6 +410,7 @@ class TransientSystem:
                 "derived.p_null": self.null_pressure(),
                 "derived.dead_band_V": self.dead_band_voltage(),
                 "derived.compensation_offset_V": self.compensation_offset(),
+                "derived.null_seat_margin_N": self.null_seat_margin(),
                 "numerics.pressure_floor": PRESSURE_FLOOR,
             }
         )
@@ -429,6 +440,7 @@ class TransientSystem:
                 "derived.p_null": "Pa",
                 "derived.dead_band_V": "V",
                 "derived.compensation_offset_V": "V",
+                "derived.null_seat_margin_N": "N",
                 "numerics.pressure_floor": "Pa",
             }
         )
