@@ -295,7 +295,8 @@ def x0_free(
     the bender's stroke may fall short (relative) before (31) fails, c how far its stiffness may
     before the valve floats off its seat at null after motion: more x0 cures the null leakage at
     the cost of stroke margin; the rule centres x0 between the two and stops raising it once the
-    seat has the margin ρ. The sweep's kernel (explorer.analysis.survey.grid_sweep) computes the
+    seat has the margin ρ. Where no feasible point has min(s, c) > 0 (the valve floats at every x0
+    short of the stroke limit), the first feasible point: the most stroke margin, the objective. The sweep's kernel (explorer.analysis.survey.grid_sweep) computes the
     same choice for a whole grid.
 
     Returns (x0 [m], feasible): where no point of the axis is feasible, x0 is x0_lo and
@@ -321,6 +322,9 @@ def x0_free(
     score = np.where(ok, score, -np.inf)
     k = np.argmax(score, axis=-1)
     feasible = ok.any(axis=-1)
+    # no x0 with both margins positive: the objective decides, the first feasible x0 (the most stroke)
+    best = np.take_along_axis(score, k[..., None], axis=-1)[..., 0]
+    k = np.where(best <= 0.0, np.argmax(ok, axis=-1), k)
     x0 = np.take_along_axis(X, k[..., None], axis=-1)[..., 0]
     return np.where(feasible, x0, lo), feasible
 

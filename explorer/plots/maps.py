@@ -576,6 +576,8 @@ def feasibility_map(
     point = _design_point(chosen) if chosen is not False else None
     top = result.top if result is not None else None
     study_rule = ds.x0_rule
+    if study_rule == "free":  # a free x0's designs are marked on the view of its lower bound
+        study_rule = "fail-safe" if study.fail_safe else "minimum"
 
     fig = go.Figure()
     views = []  # (label, title, [trace indices])

@@ -48,7 +48,7 @@ def _brute_force(study):
                     continue
                 xm = h[a] / d
                 span = max(B.L_max - xm - lo, 0.0)
-                best, best_k = -math.inf, None
+                best, best_k, first_k = -math.inf, None, None
                 for k in range(n):
                     x0 = lo + t[k] * span
                     stroke = xm + x0 > B.L_max * (1 + 1e-12)
@@ -61,11 +61,14 @@ def _brute_force(study):
                     counts["fail_safe"] += fs
                     if stroke or force or meter or fs:
                         continue
+                    first_k = k if first_k is None else first_k
                     F_seat = F0 + B.F_b_max / st.drive_voltage * st.remnant_voltage  # eqs (18), (23)
                     score = min((B.L_max - xm - x0) / B.L_max, 1 - F_seat / (B.k_rb * x0), SEAT_MARGIN)
                     if score > best:
                         best, best_k = score, k
                 if best_k is not None:
+                    if best <= 0:  # no x0 holds both margins: the most stroke margin
+                        best_k = first_k
                     chosen[(a, j, b)] = lo + t[best_k] * span
     return counts, chosen
 

@@ -26,8 +26,10 @@ c how far its stiffness may (relative) before the valve floats off its seat at n
 (the null-leakage loss of the yield, which more pre-compression cures); the two move against each
 other with x0, so their smaller one is the nearer failure and the rule centres x0 between them,
 but stops raising x0 once the seat has the margin ρ (3 sd of the catalog's spread), keeping the
-rest of the stroke as margin. The x0 kept is the first point where c >= min(s, ρ), or the one
-before it (whichever scores higher): both conditions are monotone along the axis, so the kernel
+rest of the stroke as margin. Where no point has both margins positive (the valve floats
+off its seat at every x0 short of the stroke limit), the objective decides: the lower bound, the
+most stroke margin. The x0 kept is the first point where c >= min(s, ρ), or the one before it
+(whichever scores higher): both conditions are monotone along the axis, so the kernel
 finds it by counting, with no division in the loop over x0, and every quantity of (A_r0, d) and
 of (d, bender) is computed outside that loop.
 """
@@ -323,6 +325,9 @@ def _free_kernel(
                     sb = min((smax - ub) * iL, 1.0 - fseat / max(Kb * (lo + ub), 1e-300), rho)
                     if sa >= sb:
                         ks -= 1
+                u = T[ks] * span
+                if min((smax - u) * iL, 1.0 - fseat / max(Kb * (lo + u), 1e-300)) <= 0.0:
+                    ks = nlow  # no x0 has both margins: the objective decides, the most stroke margin
                 Lb = L[b]
                 x0 = lo + T[ks] * span
                 idx[n] = base + (j * nx + ks) * nb + b
