@@ -223,3 +223,18 @@ def test_never_settled_is_switched_off(pool):
     rest = _relaxed(P.REQUIREMENTS, t["relaxed_requirements"], t["removed_requirements"])
     assert rest == (P.RIPPLE,) and P.passes(row, rest)
     assert a["nearest_miss"]["failed"][0]["value"] is None  # NaN, reported as null
+
+
+def test_failed_simulation_is_no_nearest_miss(pool):
+    """A design whose simulations failed is no near miss (it has no value to be near with)."""
+
+    def half_broken(rows):
+        out = P.evaluate(rows)
+        return [dataclasses.replace(out[0], success=False, observations={}), *out[1:]]
+
+    res = run_search(pool, half_broken, TIGHT, top_k=1, budget=800, round_size=4)
+    broken = res.rounds[0].ranks[0]
+    assert not res.outcomes[broken].success
+    a = answer(res)
+    assert a["nearest_miss"]["design"]["rank"] != broken
+    assert all((t["design"] or {}).get("rank") != broken for t in a["trade_offs"])

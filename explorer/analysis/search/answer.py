@@ -353,8 +353,10 @@ def answer(result, *, min_yield: float | None = None, yield_model: YieldModel | 
 
     needs = {r: _needs(result.outcomes[r], reqs, ys[r], min_yield) for r in designs}
 
-    def miss_key(r):
+    def miss_key(r):  # a design whose simulations failed is the farthest miss
         n, _ = needs[r]
+        if not result.outcomes[r].success:
+            return (math.inf, 0, pos[r])
         return (sum(x["amount"] for x in n), len(n), pos[r])
 
     miss = min(designs, key=miss_key)
