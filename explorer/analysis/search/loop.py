@@ -99,7 +99,7 @@ class SearchResult:
 
     def table(self) -> pd.DataFrame:
         """One row per confirmed design, in the order confirmed: round, the design, yield, the
-        prediction it was picked on, ``status`` (pass / fail / error), ``worst_margin``,
+        prediction it was picked on (``p_meet`` and, for the tiny ones, ``log10_p_meet``), ``status`` (pass / fail / error), ``worst_margin``,
         ``failed_requirements`` and ``simulations``."""
         rows = []
         for rd in self.rounds:
@@ -114,6 +114,7 @@ class SearchResult:
                         **{k: d[k] for k in ("bender", "A_r0_mm2", "d_mm", "x0_mm") if k in d},
                         "yield": float(d["yield"]) if "yield" in d else math.nan,
                         "p_meet": float(d["p_meet"]),
+                        "log10_p_meet": math.log10(d["p_meet"]) if d["p_meet"] > 0 else -math.inf,
                         "score": float(d["score"]),
                         "status": "error"
                         if not o.success
