@@ -69,6 +69,39 @@ def _one_value(v) -> bool:
     return v is None or isinstance(v, (str, int, float, Bender)) or (hasattr(v, "ndim") and v.ndim == 0)
 
 
+#: the plausible range of a design quantity [display unit], as the command line's options hold
+#: them (explorer.cli.options.QUANTITY_OPTIONS; a test keeps the two equal), and the factor beyond
+#: it still accepted
+DESIGN_RANGES = {
+    "A_r0": ("mm^2", 1e-6, 1e-3, 10.0),
+    "d": ("mm", 1e-3, 0.05, 10.0),
+    "x0": ("mm", 1e-3, 1e-3, 1.0),
+}
+DESIGN_SLACK = 1e3
+
+
+def _check_design_values(**values) -> None:
+    """StudyError, as the command line's ``--Ar0/--d/--x0`` give, for a design quantity far
+    outside its plausible range (``d = "1e-300 mm"``, ``A_r0 = "1e300 mm^2"``: NaN or null
+    outputs). Values are SI numbers or unit strings; arrays are left to the table path."""
+    from explorer.core.units import parse_quantity
+
+    si = {"A_r0": "m^2", "d": "m", "x0": "m"}
+    for name, v in values.items():
+        if v is None or not isinstance(v, (str, int, float)) or isinstance(v, bool):
+            continue
+        x = parse_quantity(v, si[name], name) if isinstance(v, str) else float(v)
+        unit, factor, lo, hi = DESIGN_RANGES[name]
+        shown = x / factor
+        if name == "x0" and x == 0:
+            continue
+        if not lo / DESIGN_SLACK <= shown <= hi * DESIGN_SLACK:
+            raise StudyError(
+                f"{name} = {shown:.3g} {unit} is not a plausible {name}: expected about {lo:g}-{hi:g} {unit} "
+                f"(a factor {DESIGN_SLACK:g} beyond is accepted)"
+            )
+
+
 def evaluate(study, designs=None, *, A_r0=None, d=None, bender=None, x0=None):
     """The simplified model's outputs and margins of one design (a dict) or of many (a DataFrame).
 
@@ -81,6 +114,7 @@ def evaluate(study, designs=None, *, A_r0=None, d=None, bender=None, x0=None):
     (:func:`explorer.analysis.designs.table.evaluate_designs`).
     """
     if designs is None and all(_one_value(v) for v in (A_r0, d, bender, x0)):
+        _check_design_values(A_r0=A_r0, d=d, x0=x0)  # what `explorer evaluate` refuses
         return _designs.evaluate(study, A_r0=A_r0, d=d, bender=bender, x0=x0)
     table = importlib.import_module("explorer.analysis.designs.table")  # deferred: a table needs pandas
     return table.evaluate_designs(study, designs, A_r0=A_r0, d=d, bender=bender, x0=x0)
@@ -111,6 +145,8 @@ def simulate(study, design, test, **kw):
     x_max from the simplified model (eq 29). Returns a result with ``.metrics``, ``.success``,
     ``.message`` and ``.to_frame()``.
     """
+    if isinstance(design, dict):  # what `explorer simulate --Ar0/--d/--x0` refuses
+        _check_design_values(**{k: design.get(k) for k in ("A_r0", "d", "x0")})
     # deferred: the full model imports numba; `explorer evaluate` goes through this module too
     _, _, system = importlib.import_module("explorer.analysis.designs.full_model").design_system(
         study, design
