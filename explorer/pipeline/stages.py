@@ -81,8 +81,9 @@ def start_pool(ctx: RunContext) -> None:
 def survey_stage(ctx: RunContext) -> Survey:
     """Sweep and rank the design space; the yields, the distinct candidates and the references."""
     ds = ctx.study.design_space
-    n = len(ds.A_r0.values()) * len(ds.d.values()) * len(ctx.study.benders)
-    ctx.say(f"sweep {_count(n)} designs (A_r0 x d x bender) through the simplified model ...")
+    n = len(ds.A_r0.values()) * len(ds.d.values()) * ds.n_x0 * len(ctx.study.benders)
+    axes = "A_r0 x d x x0 x bender" if ds.n_x0 > 1 else "A_r0 x d x bender"
+    ctx.say(f"sweep {_count(n)} designs ({axes}) through the simplified model ...")
     with ctx.timed("sweep_rank_s"):
         sr = run_study(ctx.study)
         robust = robust_stage(ctx.study, sr, ctx.requirements, ctx.top_k)
