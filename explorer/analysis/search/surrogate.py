@@ -32,7 +32,9 @@ The models (``kind``):
   a trend seen in one corner of the design space is extrapolated into the unexplored ones,
   rather than every far design reverting to the mean) and a white-noise term (the full
   model's outcomes are deterministic, but a tuned controller makes them a rough function of
-  the design); ``normalize_y``. Chosen because the search learns from tens of designs, where a
+  the design); ``normalize_y``; the Matérn amplitude at least 0.1 of the margins' variance (so
+  that far from the designs seen the prior's uncertainty returns even when every margin so
+  far is alike) and the predictive sd at least 0.05. Chosen because the search learns from tens of designs, where a
   Gaussian process is the standard surrogate (Jones et al. 1998, "Efficient global optimization
   of expensive black-box functions"), and because its predictive standard deviation is what
   makes an unexplored region worth a try (boosted trees give no uncertainty of their own). The
@@ -80,7 +82,11 @@ FEATURES = (
 #: infinitely bad one
 NAN_MARGIN = 20.0
 
-_SD_FLOOR = 1e-9
+#: the least predictive sd of the Gaussian process (on the learned scale of :func:`squash`: 5 % of a
+#: bound). Without it a model fitted on margins alike (every design so far never settled) claims
+#: a certainty that makes z = μ/σ of order 1e9, and ln P so large that the yield's factor is
+#: lost in the rounding: every design ties
+_SD_FLOOR = 0.05
 #: trees of the "trees" surrogate
 N_TREES = 100
 #: the least predictive sd of the "trees" surrogate (on the learned scale of :func:`squash`)
@@ -161,7 +167,7 @@ class Surrogate:
             from sklearn.gaussian_process.kernels import ConstantKernel, DotProduct, Matern, WhiteKernel
 
             kernel = (
-                ConstantKernel(1.0, (1e-3, 1e3)) * Matern(1.0, (0.05, 50.0), nu=2.5)
+                ConstantKernel(1.0, (0.1, 1e3)) * Matern(1.0, (0.05, 50.0), nu=2.5)
                 + ConstantKernel(0.1, (1e-5, 1e2)) * DotProduct(1.0, (1e-2, 1e2))
                 + WhiteKernel(1e-2, (1e-6, 1.0))
             )
