@@ -127,7 +127,7 @@ def _run(ctx: RunContext, *, report: bool) -> PipelineResult:
     )  # the verdicts, the recommendation
     sheets = datasheet_stage(ctx, confirmation, pool)  # the recommended design's datasheet
     bands = bands_stage(ctx, plan, optimum, confirmation, pool)  # the bands over the unknowns
-    final, files = write_stage(ctx, survey, optimum, confirmation, bands, sheets)
+    final, files = write_stage(ctx, survey, optimum, confirmation, bands, sheets, answer)
     robust = survey.robust
     res = PipelineResult(
         study=ctx.study,

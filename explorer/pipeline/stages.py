@@ -390,7 +390,13 @@ def _count(n: int) -> str:
 
 
 def write_stage(
-    ctx: RunContext, survey: Survey, optimum: Optimum, confirmation: Confirmation, bands: Bands, sheets: dict
+    ctx: RunContext,
+    survey: Survey,
+    optimum: Optimum,
+    confirmation: Confirmation,
+    bands: Bands,
+    sheets: dict,
+    ans: Answer | None = None,
 ):
     """Write the run's tables and records; (the final ranking, the files written)."""
     out, confirmed = ctx.out, bands.confirmed
@@ -409,6 +415,11 @@ def write_stage(
         write_csv_atomic(files["pareto"], optimum.result.pareto)
         write_text_atomic(files["optimum"], dumps(optimum.result.to_json_dict()["optimum"]) + "\n")
     files.update(sheets)
+    if ans is not None:  # the search: every design it confirmed, round by round, and why it stopped
+        files["search"] = out / "search.csv"
+        write_csv_atomic(files["search"], ans.search.table())
+        files["search_json"] = out / "search.json"
+        write_text_atomic(files["search_json"], dumps(ans.search.to_json_dict()) + "\n")
     if survey.robust is not None:  # one design to build, and why (recommendation.json)
         files.update(survey.robust.write(out, confirmed, ctx.requirements))
     return final, files
