@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 
-import _search_problem as P
+import helpers.search_problem as P
 import numpy as np
 import pandas as pd
 import pytest

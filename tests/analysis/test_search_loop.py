@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-import _search_problem as P
+import helpers.search_problem as P
 import numpy as np
 import pytest
 

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
-from _server import CHROMIUM_ARGS, PAPER, ROOT, SMALL_STUDY, Server
+from helpers.server import CHROMIUM_ARGS, PAPER, ROOT, SMALL_STUDY, Server
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from _server import PAPER, SMALL_STUDY
+from helpers.server import PAPER, SMALL_STUDY
 
 pytest.importorskip("dash")
 

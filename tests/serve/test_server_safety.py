@@ -13,7 +13,7 @@ import time
 import urllib.request
 
 import pytest
-from _server import PAPER, ROOT, SMALL_STUDY, Server
+from helpers.server import PAPER, ROOT, SMALL_STUDY, Server
 
 pytest.importorskip("dash")
 

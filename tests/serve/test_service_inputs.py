@@ -7,7 +7,7 @@ from __future__ import annotations
 import re
 
 import pytest
-from _server import PAPER, ROOT, SMALL_STUDY
+from helpers.server import PAPER, ROOT, SMALL_STUDY
 
 pytest.importorskip("dash")
 
