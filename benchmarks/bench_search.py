@@ -1,4 +1,10 @@
-"""The search's figures. This part: the sweep with a free x0 (an x0 axis per (A_r0, d, bender)).
+"""The search's figures: the paper study's closed loop end to end, and the sweep with a free x0
+(an x0 axis per (A_r0, d, bender)).
+
+* ``explorer run studies/paper.toml`` from a fresh output directory, cold (nothing of the study
+  computed; numba's compiled code cached), ``--jobs 2``: its wall time, the search's rounds and
+  simulations (``search.json``) and the answer's status (``recommendation.json``). Target: at
+  most 120 s on 2 cores. ``--no-loop`` skips it.
 
 * the package's sweep with ``[design_space] x0 = "free"``: every point of each (A_r0, d,
   bender)'s x0 axis checked against (31)-(34) and counted, and the free x0 rule's point kept per
@@ -20,9 +26,14 @@ Usage: python benchmarks/bench_search.py
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -151,7 +162,54 @@ def x0_axis_figures() -> dict:
     }
 
 
+ROOT = Path(__file__).resolve().parents[1]
+LOOP_TARGET_S = 120.0
+
+
+def paper_loop_figures() -> dict:
+    """The paper study's whole run with its closed loop, fresh output directory, 2 jobs."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "paper"
+        cmd = [
+            sys.executable,
+            "-m",
+            "explorer.cli",
+            "run",
+            "studies/paper.toml",
+            "--out",
+            str(out),
+            "--jobs",
+            "2",
+        ]
+        t0 = time.perf_counter()
+        r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        search = json.loads((out / "search.json").read_text()) if (out / "search.json").is_file() else {}
+        rec = (
+            json.loads((out / "recommendation.json").read_text())
+            if (out / "recommendation.json").is_file()
+            else {}
+        )
+    return {
+        "wall_s": wall,
+        "exit": r.returncode,
+        "search": search,
+        "status": rec.get("status"),
+        "answer": rec.get("answer"),
+    }
+
+
 def main():
+    if "--no-loop" not in sys.argv:
+        g = paper_loop_figures()
+        s = g["search"]
+        print(
+            f"paper study, closed loop, cold, --jobs 2: {g['wall_s']:.1f} s (target <= {LOOP_TARGET_S:.0f} s: "
+            f"{'meets' if g['wall_s'] <= LOOP_TARGET_S else 'misses'}), exit status {g['exit']}; "
+            f"{s.get('n_rounds')} rounds, {s.get('simulations')} simulations of a budget of {s.get('budget')}, "
+            f"stop: {s.get('stop')}; status {g['status']!r}; load average {os.getloadavg()[0]:.1f}"
+        )
+        print(f"answer: {g['answer']}")
     f = x0_axis_figures()
     na, nd, nx, nb = f["shape"]
     print(
