@@ -57,7 +57,10 @@ def rate(n, seconds):
 def main():
     study = explorer.load_study("studies/paper.toml")
     ds = dataclasses.replace(
-        study.design_space, A_r0=Range(0.05e-6, 0.4e-6, 1000), d=Range(0.4e-3, 1.6e-3, 1700)
+        study.design_space,
+        A_r0=Range(0.05e-6, 0.4e-6, 1000),
+        d=Range(0.4e-3, 1.6e-3, 1700),
+        x0="fail-safe",  # one x0 per point, as the loops below (the free x0 axis: bench_search.py)
     )
     big = study.replace(design_space=ds)
     stage = big.stage()
