@@ -55,7 +55,7 @@ def main():
     a, j, k, b = sw.unravel(sw.feasible_index)
     take = np.linspace(0, a.size - 1, min(a.size, 100_000)).astype(np.int64)
     A, D, B = g.A_r0[a[take]], g.d[j[take]], b[take]
-    X0 = g.x0[k[take], j[take], b[take]]
+    X0 = sw.x0[take]  # each feasible point's x0 (a free x0: the one the sweep chose)
     tol = Tolerances()
     s = draw_samples(tol, stage, benders)
     n = A.size * s.n
