@@ -146,6 +146,7 @@ def test_optimiser_keeps_the_sweeps_x0_rule_when_fail_safe_is_off():
     from explorer.inputs.study import study_from_dict
 
     d = _paper_dict()
+    d["design_space"]["x0"] = "fail-safe"  # the rule pinned (the shipped study's x0 is free)
     d["constraints"] = {"fail_safe": False}
     st = study_from_dict(d, str(PAPER), PAPER.parent)
     o = optimise(st)
@@ -181,6 +182,9 @@ def test_optimiser_with_listed_bores_and_orifices_matches_the_sweep_of_the_same_
     from explorer.inputs.study import study_from_dict
 
     d = _paper_dict()
+    d["design_space"]["x0"] = (
+        "fail-safe"  # one x0 rule for both (a free x0's sweep trades stroke for the seat)
+    )
     d["design_space"]["A_r0"] = ["0.08 mm^2", "0.1 mm^2", "0.12 mm^2", "0.15 mm^2"]
     d["design_space"]["d"] = ["0.5 mm", "0.6 mm", "0.7 mm", "0.8 mm", "1.0 mm", "1.2 mm"]
     st = study_from_dict(d, str(PAPER), PAPER.parent)

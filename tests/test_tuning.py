@@ -30,7 +30,7 @@ from explorer.physics.transient import StepTest, simulate
 from explorer.physics.unknowns import DEFAULT_UNKNOWNS
 from explorer.pipeline.tasks import bench_tests
 
-PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"}
+PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08", "x0": "fail-safe"}  # the paper's own x0
 
 
 @pytest.fixture(scope="module")
