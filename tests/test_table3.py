@@ -29,7 +29,9 @@ TABLE3 = {  # column: (printed value, half a unit of the last printed digit)
 @pytest.fixture(scope="module")
 def paper_design():
     study = explorer.load_study("studies/paper.toml")
-    return explorer.evaluate(study, A_r0="0.1 mm^2", d="1 mm", bender="CMBR08", x0="fail-safe")  # the paper's own x0
+    return explorer.evaluate(
+        study, A_r0="0.1 mm^2", d="1 mm", bender="CMBR08", x0="fail-safe"
+    )  # the paper's own x0
 
 
 @pytest.mark.parametrize("column", list(TABLE3))
