@@ -27,7 +27,7 @@ from explorer.inputs.study.tuning import parse_tuning
 from explorer.physics.transient import StepTest, simulate
 from explorer.pipeline.tasks import bench_tests
 
-PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"}
+PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08", "x0": "fail-safe"}  # the paper's own x0
 
 
 def _step_verdicts(study, system):
