@@ -3,6 +3,7 @@ back-off of the constraints."""
 
 from __future__ import annotations
 
+import pytest
 from helpers.paths import PAPER
 
 
@@ -15,6 +16,7 @@ def _paper_dict():
     return d
 
 
+@pytest.mark.slow
 def test_robust_objective_backs_the_constraints_off_by_their_spread():
     from explorer.analysis.optimise.backoff import BACKOFF_TOL, optimise_robust
     from explorer.inputs.study import study_from_dict

@@ -182,6 +182,7 @@ def test_fit_to_a_time_history_recovers_the_filter(system, tmp_path, study):
     assert out.residuals.iloc[0]["residual_fit"] < 2.0  # rms of the normalised residuals
 
 
+@pytest.mark.slow
 def test_serial_equals_parallel(system):
     tests = {
         "step_1mm": StepTest(step=1e-3, repeats=1),

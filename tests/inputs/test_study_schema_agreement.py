@@ -61,6 +61,7 @@ def test_parser_and_schema_know_the_same_keys(tmp_path, name, header, props):
     assert _known_keys(tmp_path, header) == set(props), name
 
 
+@pytest.mark.slow
 def test_requirements_schema_takes_the_parser_s_metrics(tmp_path):
     """[requirements]: its only fixed key (``defaults``) is the parser's, and every metric the
     parser knows is a bound the schema's additionalProperties accepts."""

@@ -23,6 +23,7 @@ def _numeric(frame):
     return frame.drop(columns=[c for c in frame.columns if c.startswith("history_at_")])
 
 
+@pytest.mark.slow
 def test_pool_run_with_early_bands_equals_the_serial_run(tmp_path, small_study_text):
     """With bands, the loky run starts the pool at once, runs the confirmation and then the bands
     of the sweep's designs in the background while this process runs the optimiser, the
