@@ -17,6 +17,7 @@ from explorer.analysis.survey.study_survey import StudyResult, rank_sweep, run_s
 from explorer.core.errors import StudyError
 from explorer.inputs.catalog import Catalog, load_catalog
 from explorer.inputs.study import Study, default_study, load_study, study_schema
+from explorer.physics.constraints import X0_RULES
 from explorer.physics.params import Bender
 
 __all__ = [
@@ -89,6 +90,8 @@ def _check_design_values(**values) -> None:
     si = {"A_r0": "m^2", "d": "m", "x0": "m"}
     for name, v in values.items():
         if v is None or not isinstance(v, (str, int, float)) or isinstance(v, bool):
+            continue
+        if name == "x0" and v in X0_RULES:  # a rule ("fail-safe", "free", ...), not a quantity
             continue
         x = parse_quantity(v, si[name], name) if isinstance(v, str) else float(v)
         unit, factor, lo, hi = DESIGN_RANGES[name]

@@ -64,7 +64,7 @@ def test_piped_run_prints_its_first_line_at_once_and_each_stage_before_its_work(
 
 
 def test_quiet_run_prints_no_stage_line(tmp_path):
-    (tmp_path / "s.toml").write_text(STUDY.replace("top_k = 1", "top_k = 0"))
+    (tmp_path / "s.toml").write_text(STUDY)
     cmd = [sys.executable, "-m", "explorer.cli", "run", "s.toml", "--out", "out", "--quiet", "--no-confirm"]
     r = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]

@@ -106,8 +106,8 @@ def test_the_maps_star_is_the_recommended_design_or_the_nominal_best_named_so():
     names = {t.name for t in fig.data}
     assert "nominal best of the sweep (rank 1)" in names and "recommended design" not in names
     last = result.ranked.iloc[-1]
-    result.extras["recommended"] = {"bender": last.bender, "A_r0_mm2": last.A_r0_mm2, "d_mm": last.d_mm}
-    fig = maps.feasibility_map(study, result)
+    recommended = {"bender": last.bender, "A_r0_mm2": last.A_r0_mm2, "d_mm": last.d_mm}
+    fig = maps.feasibility_map(study, result, recommended=recommended)
     star = [t for t in fig.data if t.name == "recommended design"]
     assert star and star[0].x[0] == pytest.approx(last.A_r0_mm2) and star[0].y[0] == pytest.approx(last.d_mm)
 
@@ -129,9 +129,15 @@ def test_explorer_maps_in_a_run_folder_stars_that_runs_recommendation(tmp_path):
 
 
 def test_the_ranked_view_is_the_robust_order_with_the_full_model_status():
-    ranked = pd.DataFrame({"rank": [1, 2, 3, 4], "bender": "CMBR08", "qvr_max_lpm": [1.0, 1.1, 1.2, 1.3]})
-    robust = SimpleNamespace(ranking=SimpleNamespace(table=pd.DataFrame({"rank": [3, 1]})))
-    result = SimpleNamespace(ranked=ranked, extras={"robust": robust})
+    ranked = pd.DataFrame(
+        {
+            "rank": [1, 2, 3, 4],
+            "bender": "CMBR08",
+            "qvr_max_lpm": [1.0, 1.1, 1.2, 1.3],
+            "robust_rank": [2, np.nan, 1, np.nan],  # the robust stage's order: 3 first, then 1
+        }
+    )
+    result = SimpleNamespace(ranked=ranked)
     confirmed = pd.DataFrame(
         {"rank": [3, -1], "source": ["sweep", "reference"], "confirmed_status": ["pass", "fail"]}
     )
