@@ -370,17 +370,21 @@ def bands_stage(
 
 def answer_stage(ctx: RunContext, survey: Survey, search) -> Answer | None:
     """The search's answer: ``status``, the nearest miss, the computed trade-offs, one sentence
-    (:func:`explorer.analysis.search.tradeoffs`); None without a search. When a design meets, the
-    recommendation is made among those that meet (the confirmation stage attaches the answer)."""
+    (:func:`explorer.analysis.search.tradeoffs.answer`); None without a search. When designs meet,
+    the recommendation is made among them; when none does, it is the nearest miss (the
+    confirmation stage attaches the answer)."""
     if search is None:
         return None
     study, robust = ctx.study, survey.robust
     with ctx.timed("answer_s"):
         ym = YieldModel.from_study(study, ctx.requirements) if robust is not None else None
         ans = answer(search, min_yield=study.ranking.min_yield, yield_model=ym)
-    if robust is not None and ans.get("meeting"):
+    if robust is not None:
         cand = robust.result.candidates
-        robust.result.candidates = cand[cand["rank"].isin(ans["meeting"])].reset_index(drop=True)
+        miss = ((ans.get("nearest_miss") or {}).get("design") or {}).get("rank")
+        keep = ans.get("meeting") or ([miss] if miss is not None else [])
+        if cand["rank"].isin(keep).any():
+            robust.result.candidates = cand[cand["rank"].isin(keep)].reset_index(drop=True)
     return Answer(search, ym, study.ranking.min_yield, ans)
 
 
