@@ -117,7 +117,7 @@ def _essential_console(out: str) -> str:
             records[-1].append(line)  # a continuation line
         else:
             records.append([line])
-    keep, in_table, failures = [], False, 0
+    keep, in_table, failures, shown = [], False, 0, False
     for rec in records:
         head = rec[0]
         if head.startswith("confirmed_status"):
@@ -125,18 +125,34 @@ def _essential_console(out: str) -> str:
         elif in_table and head.startswith(("failed_requirements", "optimiser", "recommendation")):
             in_table = False
         if in_table:
-            keep += rec
+            if shown:  # the table's further blocks of columns: in confirmed.csv
+                continue
+            shown = True
+            # the table's first block: its header and first rows (the rest is in confirmed.csv)
+            block = list(rec)
+            if "" in (line.strip() for line in block):
+                block = block[: [line.strip() for line in block].index("")]
+            keep += block[: 1 + TABLE_ROWS]
+            if len(block) > 1 + TABLE_ROWS:
+                keep.append(f"... {len(block) - 1 - TABLE_ROWS} more rows, and more columns: confirmed.csv")
+            continue
         elif head.startswith("failed_requirements of rank"):
             failures += 1
             if failures == 1:  # the first row of the table: the recommended design
                 keep += rec
         elif head.startswith(
-            ("study ", "confirmed the top", "recommendation: Build", "warning:", "completed")
+            ("study ", "confirmed the ", "recommendation", "warning:", "completed", "No design meets")
         ):
+            keep += rec
+        elif " meets every requirement (" in head:  # the search's answer, first after the tables
             keep += rec
         elif " design points, " in head:
             keep += rec
     return "\n".join(line.rstrip() for line in keep)
+
+
+#: rows of the confirmation table the README shows (the rest: confirmed.csv)
+TABLE_ROWS = 6
 
 
 def _row_design(r: dict) -> dict:
@@ -159,7 +175,7 @@ def paper_numbers() -> dict:
         out = Path(tmp) / "paper"
         study = PAPER.relative_to(ROOT)  # as the README's command names it
         wall, console, rc = _cli("run", study, "--out", out)
-        if rc not in (0, 5):
+        if rc not in (0, 5, 6):  # a run that completes: a design meets (0), or none does (5, 6)
             raise SystemExit(f"explorer run exited {rc}:\n{console}")
         rerun, _, _ = _cli("run", study, "--out", out)
         rec = json.loads((out / "recommendation.json").read_text())
