@@ -18,7 +18,7 @@ from helpers.study_files import write
 
 import explorer
 from explorer.analysis.robust.tolerances import draw_samples, study_tolerances
-from explorer.core.errors import EXIT_YIELD_NOT_MET
+from explorer.core.errors import EXIT_NO_DESIGN_MEETS, EXIT_YIELD_NOT_MET
 from explorer.inputs.study.tolerances import PARAMETERS
 
 
@@ -26,7 +26,15 @@ from explorer.inputs.study.tolerances import PARAMETERS
 def test_cli_run_writes_outputs(tmp_path):
     out = tmp_path / "out"
     r = run_cli("run", PAPER, "--out", out)
-    assert r.returncode == 0, r.stderr
+    # the exit status says what recommendation.json's status says: 0 when a design meets every
+    # requirement, 5 when one passes the full model and only the yield is short, else 6
+    rec = json.loads((out / "recommendation.json").read_text())
+    passing = rec["search"]["full_model_passing"]
+    expected = 0 if rec["status"] == "meets" else (EXIT_YIELD_NOT_MET if passing else EXIT_NO_DESIGN_MEETS)
+    assert r.returncode == expected, r.stderr
+    assert ("completed with 0 failures" in r.stdout) == (rec["status"] == "meets")
+    if rec["status"] != "meets":  # the nearest miss and at least one computed trade-off row
+        assert rec["nearest_miss"] and rec["trade_offs"]
     import pandas as pd
 
     ranked = pd.read_csv(out / "ranked.csv")
