@@ -11,8 +11,8 @@ from helpers.paths import ROOT
 TESTS = ROOT / "tests"
 PACKAGE = ROOT / "explorer"
 #: test folders that mirror no layer of explorer/: the Python API (explorer/api.py) and the
-#: package as a whole (its layers contract, its start-up, this layout)
-SPECIAL = {"api": {"api"}, "package": {"layers", "tests_layout"}}
+#: package as a whole (its layers contract, its start-up, this layout, the wheel's package list)
+SPECIAL = {"api": {"api"}, "package": {"layers", "tests_layout", "packaging"}}
 #: the only test file at tests/ top level: the README's examples (owned by the docs)
 TOP_LEVEL = {"test_readme.py"}
 
