@@ -91,7 +91,10 @@ def test_no_design_meets_and_each_trade_off_is_checked_by_rerunning_its_relaxed_
         )
         name = f"relaxed_{row['relaxes']}"
         res2, rec2 = _run(tmp_path, name, "<= 0.001", extra)
-        assert rec2["status"] == "meets", (row, rec2.get("answer"))
-        # the admitted design itself, confirmed again as a reference design: every requirement met
+        # the admitted design itself, confirmed again as a reference design of the relaxed study
+        # (the relaxed study's own search may stop on other designs first): every requirement met,
+        # on every repeat, and at the band's worst case
         ref = pd.read_csv(tmp_path / name / "confirmed.csv").query("source == 'reference'")
         assert len(ref) == 1 and _meets_every_row(tmp_path / name, int(ref["rank"].iloc[0])), row
+        if "robust_status" in ref.columns:
+            assert ref["robust_status"].iloc[0] == "pass", (row, ref.filter(like="robust").iloc[0].to_dict())
