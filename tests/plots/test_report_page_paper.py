@@ -203,7 +203,10 @@ def paper_run(tmp_path_factory):
     from explorer.pipeline import run_pipeline
 
     out = tmp_path_factory.mktemp("paper-run")
-    res = run_pipeline(load_study(ROOT / "studies" / "paper.toml"), out)
+    # the paper study's report with its top_k confirmed once: the page's weight and speed are
+    # what is measured here (the closed loop's own run is tests/cli/test_cmd_run.py's)
+    study = load_study(ROOT / "studies" / "paper.toml").replace(search={"enabled": False})
+    res = run_pipeline(study, out)
     return out, res
 
 
