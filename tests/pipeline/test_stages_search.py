@@ -49,7 +49,7 @@ def _run(tmp_path, name, overshoot, extra=""):
 def _bound(record) -> str:
     """A relaxed requirement's record as the study file writes its bound (a TOML inline table)."""
     parts = [f"{k} = {record[k]!r}" for k in ("min", "max") if record[k] is not None]
-    return "{ " + ", ".join(parts) + " }"
+    return "{ " + ", ".join(parts) + " }" if parts else '"off"'  # relaxed away: no bound
 
 
 def _meets_every_row(out, rank) -> bool:
