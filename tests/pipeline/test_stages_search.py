@@ -83,7 +83,10 @@ def test_no_design_meets_and_each_trade_off_is_checked_by_rerunning_its_relaxed_
     rows = [r for r in rec["trade_offs"] if r.get("design") and r.get("kind") == "requirement"]
     assert rows, rec["trade_offs"]
     for row in rows:  # each row: the study with what it relaxes, run again, its design confirmed by name
-        extra = "\n".join(f"{r['requirement']} = {_bound(r)}" for r in row["relaxed_requirements"])
+        extra = "\n".join(
+            [f"{r['requirement']} = {_bound(r)}" for r in row["relaxed_requirements"]]
+            + [f'{name} = "off"' for name in row["removed_requirements"]]  # switched off: no bound admits it
+        )
         d = row["design"]
         extra += (
             f'\n[[reference_designs]]\nname = "admitted"\nA_r0 = "{d["A_r0_mm2"]!r} mm^2"\n'
