@@ -194,10 +194,13 @@ def test_simulate_and_compare_say_which_gains_they_used(tmp_path, capsys):
         ],
     )
     assert rows[0]["controller"]["source"] == "fixed" and "explorer.tune" in rows[0]["controller_note"]
-    # the paper's own study fixes its gains: no note
+    # a study that fixes its gains ([tuning] mode = "fixed"): no note
+    fixed = tmp_path / "fixed.toml"
+    fixed.write_text(PAPER.read_text().replace('[tuning]\nmode = "auto"', '[tuning]\nmode = "fixed"'))
+    assert 'mode = "fixed"' in fixed.read_text()
     out = cli_json(
         capsys,
-        ["simulate", str(PAPER), "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08", "--step", "1", "--json"],
+        ["simulate", str(fixed), "--Ar0", "0.1", "--d", "1", "--bender", "CMBR08", "--step", "1", "--json"],
     )
     assert out["controller"]["source"] == "fixed" and out["controller_note"] is None
 
