@@ -57,9 +57,10 @@ def test_cli_writes_the_contract_files(tmp_path):
         assert key in s, key
     assert [a["amplitude_pct"] for a in s["amplitudes"]] == [5.0, 90.0]
     assert {"amplitude_pct", "amplitude_mm", "f_minus3dB_Hz", "f_minus90deg_Hz"} <= set(s["amplitudes"][0])
-    # the gains it was measured with (the paper's study: [tuning] mode = "fixed", no note)
+    # the gains it was measured with: the study's [controller] (no --tune), and, as the paper study
+    # tunes each design in explorer run ([tuning] mode = "auto"), a note saying so
     assert s["controller"]["source"] == "fixed" and s["controller"]["K_p_V_per_mm"] == pytest.approx(9.0)
-    assert s["controller"]["note"] is None and "controller (fixed: the study's [controller])" in r.stdout
+    assert "--tune" in s["controller"]["note"] and "controller (fixed: the study's [controller])" in r.stdout
     # the null leakage after motion, said where
     assert "after the last return to zero" in s["q_null_measured"]
     assert {"omega_n_rad_s", "zeta"} <= set(s["transfer_function"])
