@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from explorer.analysis.survey.diagnosis import no_feasible_diagnosis
@@ -76,7 +77,8 @@ def run(args) -> int:
         raise StudyError(f"--jobs {args.jobs}: at least 1")
     out = Path(args.out) if args.out else Path("results") / study.name
     # the first line at once, each stage's as it starts, flushed (also through a pipe)
-    print(f"study {study.name!r} ({study.source}), hash {study.content_hash()[:12]} -> {out}", flush=True)
+    say(f"study {study.name!r} ({study.source}), hash {study.content_hash()[:12]} -> {out}")
+    sys.stdout.flush()
     # deferred: the first line before the full model's, the optimiser's and the report's imports
     from explorer.analysis.search import exit_status
     from explorer.pipeline import run_pipeline
