@@ -52,6 +52,8 @@ def _paper_without_requirements(tmp_path, extra=""):
         text += '\n[tuning]\nmode = "fixed"\n'  # the paper's gains, whose error split hunts
     if "unknowns" in sections:
         text += "\n[unknowns]\nenabled = false\n"  # the nominal model only: these tests are on its verdicts
+    if "search" in sections:
+        text += "\n[search]\nenabled = false\n"  # the top_k confirmed once: these tests are on the checks
     p = tmp_path / "paper_small.toml"
     p.write_text(text + extra)
     return explorer.load_study(p)

@@ -140,6 +140,7 @@ def small_run(tmp_path_factory):
     text = re.sub(r"(?m)^A_r0 = \{[^}]*\}", 'A_r0 = { min = "0.05 mm^2", max = "0.4 mm^2", n = 15 }', text)
     text = re.sub(r"(?m)^d = \{[^}]*\}", 'd = { min = "0.4 mm", max = "1.6 mm", n = 13 }', text)
     text = re.sub(r"(?m)^top_k = \d+", "top_k = 3", text)
+    text = re.sub(r"(?m)^budget = \d+", "budget = 600", text)  # a short search: the page is the point
     out = tmp_path_factory.mktemp("report-run")
     path = out / "study.toml"
     path.write_text(text, encoding="utf-8")
