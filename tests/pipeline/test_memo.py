@@ -31,11 +31,12 @@ def test_rerun_with_nothing_changed_reads_the_optimiser_and_the_report_back(tmp_
     kept, byte for byte); a changed study recomputes both. (The time a rerun takes is measured in
     benchmarks/bench_pipeline.py.)"""
     import explorer.pipeline.run as run_mod
+    import explorer.pipeline.stages as stages
     from explorer.inputs.study import load_study
     from explorer.pipeline import run_pipeline
 
     calls = {"optimise": 0, "report": 0}
-    real_opt, real_rep = run_mod.optimise, run_mod.write_run_report
+    real_opt, real_rep = stages.optimise, run_mod.write_run_report
 
     def opt(*a, **k):
         calls["optimise"] += 1
@@ -45,7 +46,7 @@ def test_rerun_with_nothing_changed_reads_the_optimiser_and_the_report_back(tmp_
         calls["report"] += 1
         return real_rep(*a, **k)
 
-    monkeypatch.setattr(run_mod, "optimise", opt)
+    monkeypatch.setattr(stages, "optimise", opt)  # the optimiser stage's
     monkeypatch.setattr(run_mod, "write_run_report", rep)
     study = _small_paper(load_study(ROOT / "studies" / "paper.toml"))
     first = run_pipeline(study, tmp_path, confirm_top=0)
@@ -71,18 +72,18 @@ def test_rerun_with_nothing_changed_reads_the_optimiser_and_the_report_back(tmp_
 @pytest.mark.slow
 def test_optimiser_memo_ignores_top_k(tmp_path, monkeypatch):
     """The optimiser does not read [ranking] top_k: a change of top_k alone reads its result back."""
-    import explorer.pipeline.run as run_mod
+    import explorer.pipeline.stages as stages
     from explorer.inputs.study import load_study
     from explorer.pipeline import run_pipeline
 
     calls = {"optimise": 0}
-    real_opt = run_mod.optimise
+    real_opt = stages.optimise
 
     def opt(*a, **k):
         calls["optimise"] += 1
         return real_opt(*a, **k)
 
-    monkeypatch.setattr(run_mod, "optimise", opt)
+    monkeypatch.setattr(stages, "optimise", opt)
     study = _small_paper(load_study(ROOT / "studies" / "paper.toml"))
     run_pipeline(study, tmp_path, confirm_top=0)
     run_pipeline(study.replace(ranking={"top_k": 3}), tmp_path, confirm_top=0)
