@@ -216,15 +216,17 @@ class JobQueue:
         job.finished = time.time()
         if code == 0:
             job.status = "done"
+            return
+        last = _last_line(job.log)
+        if code is not None and code < 0:
+            error = f"the run's process died ({signal.Signals(-code).name})" + (
+                f"; last output: {last}" if last else ""
+            )
         else:
-            job.status = "failed"
-            last = _last_line(job.log)
-            if code is not None and code < 0:
-                job.error = f"the run's process died ({signal.Signals(-code).name})" + (
-                    f"; last output: {last}" if last else ""
-                )
-            else:
-                job.error = last.removeprefix("error: ") or f"the run's process exited with status {code}"
+            error = last.removeprefix("error: ") or f"the run's process exited with status {code}"
+        # the error before the status: a reader that sees "failed" (another thread) sees why
+        job.error = error
+        job.status = "failed"
 
     def shutdown(self, timeout: float = STOP_GRACE_S) -> None:
         """Stop the queue and end the running child (SIGTERM, then SIGKILL after ``timeout``)."""

@@ -180,7 +180,10 @@ def test_report_answer_first_tables_and_lazy_figures(small_run, tmp_path):
             "status"
         )
         assert 0 < first["status_bottom"] <= first["h"] and 0 < first["build_bottom"] <= first["h"]
-        assert first["build"].startswith("Build ") and rec["design"]["bender"] in first["build"]
+        # the answer first: the search's sentence when the run searched ("No design meets ..." or
+        # "<design> meets every requirement ..."), else "Build <design>"
+        said = rec.get("answer") or "Build "
+        assert first["build"].startswith(said[:40]) and rec["design"]["bender"] in first["build"]
         assert first["t"] / 1e3 <= FIRST_SCREEN_S, first
         # the ranked table's first row: the robust ranking's first design
         ranked = b.js(
@@ -191,7 +194,7 @@ def test_report_answer_first_tables_and_lazy_figures(small_run, tmp_path):
             " var row = Array.prototype.map.call(t.querySelector('tbody tr').querySelectorAll('td'), function (c) { return c.textContent; });"
             " return {title: h.textContent, head: head, row: row}; })()"
         )
-        robust = res.study_result.extras["robust"].ranking.table
+        robust = res.robust.result.ranking.table
         row = dict(zip(ranked["head"], ranked["row"]))
         assert "robust ranking" in ranked["title"]
         assert int(row["rank"]) == int(robust["rank"].iloc[0]) and int(row["robust_order"]) == 1

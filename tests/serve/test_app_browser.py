@@ -184,7 +184,9 @@ def test_the_page_through_every_step(server, capsys):
             page.click("#run")
             page.wait_for_selector(".job-done .recommendation", timeout=300_000)
             card = page.inner_text(".job-done .recommendation")
-            assert "Build CMBR0" in card
+            # the answer first: the search's sentence ("<design> meets every requirement ..." or
+            # "No design meets ..."), or "Build <design>" for a run that did not search
+            assert "CMBR0" in card and ("Build CMBR0" in card or "meets" in card)
             assert page.locator(".job-done a", has_text="report.html").count() == 1
             page.locator("#run").scroll_into_view_if_needed()
             FIGURE.parent.mkdir(parents=True, exist_ok=True)
