@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import plotly.graph_objects as go
+from helpers.paths import ROOT
 from plotly.subplots import make_subplots
 
 from explorer.physics.transient.benches import StepTest
@@ -18,7 +19,7 @@ from explorer.physics.transient.paper import paper_system
 from explorer.physics.transient.system import simulate
 from explorer.plots.page import figure_block, page_html, unpack
 
-FIGURE = Path(__file__).resolve().parents[2] / "docs" / "figures" / "controller_structures_0p7mm.html"
+FIGURE = ROOT / "docs" / "figures" / "controller_structures_0p7mm.html"
 TEST = StepTest(step=0.7e-3)
 
 
