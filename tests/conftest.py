@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from helpers.browser import INSTALL_HINT, find_chromium, in_ci
 from helpers.paths import PAPER
+from helpers.study_files import SMALL_GRID
 
 # ---- the paper's study ------------------------------------------------------------------------
 
@@ -33,16 +34,10 @@ def study():
 
 #: two benders on a small grid, the two best designs confirmed by a 1 mm step and a 50 Hz sine
 #: (4 simulations), the study's own gains and no bands
-SMALL_STUDY = """
+SMALL_STUDY = f"""
 [study]
 name = "small"
-[design_space]
-A_r0 = { min = "0.08 mm^2", max = "0.2 mm^2", n = 13 }
-d = { min = "0.6 mm", max = "1.2 mm", n = 13 }
-benders = ["CMBR05", "CMBR08"]
-[ranking]
-top_k = 2
-[tests]
+{SMALL_GRID}[tests]
 steps = ["1 mm"]
 sines = ["50 Hz"]
 sine_cycles = 1

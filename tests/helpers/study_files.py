@@ -2,6 +2,17 @@
 
 from __future__ import annotations
 
+#: two benders on a small grid, the two best designs confirmed: the design space and ranking
+#: sections the small pipeline studies share (each adds its tests, requirements and settings)
+SMALL_GRID = """
+[design_space]
+A_r0 = { min = "0.08 mm^2", max = "0.2 mm^2", n = 13 }
+d = { min = "0.6 mm", max = "1.2 mm", n = 13 }
+benders = ["CMBR05", "CMBR08"]
+[ranking]
+top_k = 2
+"""
+
 
 def write(tmp_path, text, name="s.toml"):
     """``text`` written to tmp_path/name; its path."""

@@ -6,20 +6,15 @@ import json
 
 import pandas as pd
 import pytest
+from helpers.study_files import SMALL_GRID
 
 import explorer
 from explorer.pipeline import run_pipeline
 
-STUDY = """
+STUDY = f"""
 [study]
 name = "loop"
-[design_space]
-A_r0 = { min = "0.08 mm^2", max = "0.2 mm^2", n = 13 }
-d = { min = "0.6 mm", max = "1.2 mm", n = 13 }
-benders = ["CMBR05", "CMBR08"]
-[ranking]
-top_k = 2
-[tests]
+{SMALL_GRID}[tests]
 steps = ["1 mm"]
 sines = ["50 Hz"]
 step_repeats = 2
