@@ -480,13 +480,17 @@ def create_app(service: Service) -> dash.Dash:
         ytxt = "yield: —" if y is None else f"yield under the study's tolerances: {y * 100:.1f} %"
         key = f"{id(st)}|{bender}|{x0!r}"
         same = dash.no_update
+
+        def changed(new, old):  # a control re-rendered only when its value changes (dcc.Slider
+            return same if new == old else new  # re-renders cost the page ~10 ms each)
+
         return [
-            A if trig != "A_r0-slider" else same,
-            f"{A:.6g}" if trig != "A_r0-field" or f"{A:.6g}" != A_f else same,
-            d if trig != "d-slider" else same,
-            f"{d:.6g}" if trig != "d-field" or f"{d:.6g}" != d_f else same,
-            min(max(x_um, x0_lo), x0_hi) if trig != "x0-slider" else same,
-            f"{x_um:.6g}",
+            changed(A, A_s),
+            changed(f"{A:.6g}", A_f),
+            changed(d, d_s),
+            changed(f"{d:.6g}", d_f),
+            changed(min(max(x_um, x0_lo), x0_hi), x_s),
+            changed(f"{x_um:.6g}", x_f),
             "",
             *[_fmt(rec.get(k), fmt) for k, _l, _u, fmt in PANEL_ROWS],
             words,
@@ -501,9 +505,23 @@ def create_app(service: Service) -> dash.Dash:
     app.clientside_callback(
         """function (pt) {
             const gd = document.querySelector('#map .js-plotly-plot');
-            if (pt && gd && gd.layout && (gd.layout.shapes || []).length) {
-                window.Plotly.relayout(gd, {'shapes[0].xanchor': pt[0], 'shapes[0].yanchor': pt[1]});
+            if (!(pt && gd && gd.layout && (gd.layout.shapes || []).length)) { return pt; }
+            // plotly's own state first, so that any later redraw (zoom, resize) puts it here too
+            gd.layout.shapes[0].xanchor = pt[0];
+            gd.layout.shapes[0].yanchor = pt[1];
+            const fl = gd._fullLayout || {}, xa = fl.xaxis, ya = fl.yaxis;
+            const path = gd.querySelector('.shapelayer path[data-index="0"]');
+            if (path && xa && ya && xa.c2p && ya.c2p) {
+                // the circle's path moved in place, as plotly draws it (radius 8 px): a relayout
+                // redraws the whole map (30-50 ms), this takes well under 1 ms
+                const x = xa._offset + xa.c2p(pt[0]), y = ya._offset + ya.c2p(pt[1]);
+                if (isFinite(x) && isFinite(y)) {
+                    path.setAttribute('d', `M${x + 8},${y}A8,8 0 1,1 ${x},${y - 8}A8,8 0 0,1 ${x + 8},${y}Z`);
+                    if (fl.shapes && fl.shapes[0]) { fl.shapes[0].xanchor = pt[0]; fl.shapes[0].yanchor = pt[1]; }
+                    return pt;
+                }
             }
+            window.Plotly.relayout(gd, {'shapes[0].xanchor': pt[0], 'shapes[0].yanchor': pt[1]});
             return pt;
         }""",
         Output("map-moved", "data"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import statistics
 import sys
@@ -70,17 +71,30 @@ def server(tmp_path_factory):
     s.stop()
 
 
-# the later of: the stroke margin's text changed, and the map was redrawn (plotly_afterplot)
+# the later of: the stroke margin's text changed, and the map's point was redrawn (the marker's
+# path moved in place, or plotly drew the map again: plotly_afterplot)
 _ARM = """() => {
   const el = document.querySelector('#out-stroke_margin_um');
   const gd = document.querySelector('#map .js-plotly-plot');
+  const path = gd.querySelector('.shapelayer path[data-index="0"]');
   window.__t = {start: null, text: null, plot: null, before: el.textContent};
+  const plotted = () => { if (window.__t.plot === null) window.__t.plot = performance.now(); };
   new MutationObserver(() => { if (window.__t.text === null) window.__t.text = performance.now(); })
     .observe(el, {childList: true, characterData: true, subtree: true});
-  gd.once ? gd.once('plotly_afterplot', () => { window.__t.plot = performance.now(); })
-          : gd.on('plotly_afterplot', () => { if (window.__t.plot === null) window.__t.plot = performance.now(); });
+  if (path) new MutationObserver(plotted).observe(path, {attributes: true, attributeFilter: ['d']});
+  gd.once ? gd.once('plotly_afterplot', plotted) : gd.on('plotly_afterplot', plotted);
   document.querySelector('#d-field').addEventListener('keydown', (e) => {
     if (e.key === 'Enter' && window.__t.start === null) window.__t.start = performance.now(); }, {capture: true, once: true});
+}"""
+
+# the marker where plotly itself draws it: its path, then plotly's after a relayout to the same place
+_MARKER_AS_PLOTLY_DRAWS_IT = """async () => {
+  const gd = document.querySelector('#map .js-plotly-plot');
+  const d = () => gd.querySelector('.shapelayer path[data-index="0"]').getAttribute('d');
+  const ours = d();
+  const s = gd.layout.shapes[0];
+  await window.Plotly.relayout(gd, {'shapes[0].xanchor': s.xanchor, 'shapes[0].yanchor': s.yanchor});
+  return [ours, d()];
 }"""
 
 
@@ -128,6 +142,10 @@ def test_the_page_through_every_step(server, capsys):
                     took.append(max(t["text"], t["plot"]) - t["start"])
                 want = _cli_evaluate(capsys, d)["stroke_margin_um"]
                 assert float(margin.inner_text()) == pytest.approx(want, rel=2e-3, abs=2e-3)
+            # the marker moved in place sits where plotly draws it, at the design's d
+            ours, plotlys = page.evaluate(_MARKER_AS_PLOTLY_DRAWS_IT)
+            nums = [[float(v) for v in re.findall(r"-?[0-9.]+", p)] for p in (ours, plotlys)]
+            assert nums[0] == pytest.approx(nums[1], abs=0.05), (ours, plotlys)
             budget = REDRAW_MS * _load_factor()
             med = statistics.median(took)
             print(
