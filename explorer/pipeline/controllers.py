@@ -472,10 +472,12 @@ def add_band_columns(confirmed: pd.DataFrame, bands: dict, requirements=()) -> p
             if b.metric in names:
                 new.setdefault(f"{b.metric}_at_{b.test}_min", {})[i] = b.min
                 new.setdefault(f"{b.metric}_at_{b.test}_max", {})[i] = b.max
+    cols = {col: [vals.get(i, math.nan) for i in range(len(confirmed))] for col, vals in new.items()}
     out = confirmed.copy()
-    for col, vals in new.items():
-        out[col] = [vals.get(i, math.nan) for i in range(len(out))]
-    return out
+    for col in [c for c in cols if c in out.columns]:  # a column already there keeps its place
+        out[col] = cols.pop(col)
+    # the new columns joined at once (one by one they fragment the frame: pandas warns)
+    return pd.concat([out, pd.DataFrame(cols, index=out.index)], axis=1) if cols else out
 
 
 def robust_verdicts(confirmed: pd.DataFrame, bands: dict, requirements, robust: bool) -> pd.DataFrame:

@@ -1,5 +1,6 @@
 """Tuning and bands in the pipeline (explorer.pipeline.controllers)."""
 
+import math
 import pandas as pd
 import pytest
 
@@ -53,3 +54,30 @@ def test_pipeline_tunes_each_design_and_reports_its_bands(tmp_path):
     again = explorer.run_pipeline(study, tmp_path / "out", backend="serial", report=False)
     assert again.computed == 0  # tuning and bands read back from the cache
     assert again.confirmed.iloc[0]["K_p_V_per_mm"] == row["K_p_V_per_mm"]
+
+
+def test_band_columns_join_without_a_pandas_warning():
+    """Two hundred band columns on a wide confirmed table: joined at once, so that pandas never
+    warns of a fragmented frame (a raw warning that reached the user's console), and an existing
+    column keeps its place with the band's value."""
+    import warnings
+
+    import pandas as pd
+    from explorer.analysis.control.bands import Band, BandResult
+    from explorer.pipeline.controllers import BAND_METRICS, add_band_columns
+
+    metric = next(iter(BAND_METRICS))
+    tests = [f"{t}mm" for t in range(100)]
+    bands = [Band(t, metric, 1.0, 0.5, 1.5, "N", 0.1) for t in tests]
+    br = BandResult(bands, ("N",), [{}] * 16, {}, 0, 16)
+    confirmed = pd.DataFrame({"rank": [3, 7], f"{metric}_at_0mm_min": [9.0, 9.0]})
+    for i in range(120):
+        confirmed[f"c{i}"] = 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = add_band_columns(confirmed, {3: br})
+    assert list(out.columns[: confirmed.shape[1]]) == list(confirmed.columns)
+    assert out[f"{metric}_at_0mm_min"].tolist()[0] == 0.5
+    assert math.isnan(out[f"{metric}_at_0mm_min"].tolist()[1])
+    assert out[f"{metric}_at_99mm_max"].tolist()[0] == 1.5
+    assert out["band_samples"].tolist()[0] == 16
