@@ -60,7 +60,7 @@ from explorer.core.io import read_text_file
 from explorer.core.units import DISPLAY_FACTOR, parse_quantity
 from explorer.inputs.catalog import Catalog
 from explorer.inputs.study import SINE_METRICS, STEP_METRICS
-from explorer.inputs.study._section import nearest
+from explorer.inputs.study._section import check_table, nearest
 from explorer.inputs.study.rewrite import study_toml_with
 from explorer.inputs.study.tests import REPEAT_SUFFIXES
 from explorer.inputs.study.unknowns import study_unknowns
@@ -176,17 +176,6 @@ def _err(where: str, msg: str) -> StudyError:
     return StudyError(f"{where}: {msg}")
 
 
-def _check_keys(where: str, table, allowed, what: str) -> dict:
-    if not isinstance(table, dict):
-        raise _err(where, f"{what} must be a table, not {type(table).__name__}")
-    for k in table:
-        if k not in allowed:
-            raise _err(
-                where, f"unknown key {k!r} in {what}{nearest(k, allowed)}; allowed: {', '.join(allowed)}"
-            )
-    return table
-
-
 def _int(where: str, v, lo: int, hi: int) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
         raise _err(where, f"{v!r}; must be a whole number from {lo} to {hi}")
@@ -201,7 +190,7 @@ def _positive(where: str, v, unit: str) -> float:
 
 
 def _parse_fit(where: str, table, unknowns: tuple[Unknown, ...]) -> dict:
-    t = _check_keys(f"{where} [fit]", table, _FIT_KEYS, "[fit]")
+    t = check_table(where, "fit", table, _FIT_KEYS, list_known=True)
     names = [u.name for u in unknowns]
     params = t.get("parameters")
     if not isinstance(params, list) or not params or not all(isinstance(p, str) for p in params):
@@ -220,17 +209,15 @@ def _parse_fit(where: str, table, unknowns: tuple[Unknown, ...]) -> dict:
                 f"unknown parameter {p!r}{nearest(p, names)}; allowed: {', '.join(names)}",
             )
         chosen.append(by_name[p])
-    bounds = _check_keys(
-        f"{where} [fit].bounds", t.get("bounds", {}), params, "[fit].bounds (the fitted names)"
-    )
+    bounds = check_table(where, "fit.bounds", t.get("bounds", {}), params, list_known=True)
     out = []
     for u in chosen:
         b = bounds.get(u.name)
         if b is None:
             out.append(u)
             continue
-        here = f"{where} [fit].bounds.{u.name}"
-        _check_keys(here, b, ("min", "max"), "a bound")
+        here = f"{where} [fit.bounds.{u.name}]"
+        check_table(here, "", b, ("min", "max"), list_known=True)
         lo = parse_quantity(b["min"], u.unit, f"{here}.min") if "min" in b else u.low
         hi = parse_quantity(b["max"], u.unit, f"{here}.max") if "max" in b else u.high
         if not lo < hi:
@@ -265,7 +252,7 @@ def _parse_fit(where: str, table, unknowns: tuple[Unknown, ...]) -> dict:
 
 
 def _parse_design(where: str, table, catalog: Catalog | None) -> dict:
-    t = _check_keys(f"{where} [design]", table, _DESIGN_KEYS, "[design]")
+    t = check_table(where, "design", table, _DESIGN_KEYS, list_known=True)
     for k in ("A_r0", "d", "bender"):
         if k not in t:
             raise _err(
@@ -297,7 +284,9 @@ def _parse_test(where: str, t, study, base: Path | None):
     kind = "step" if "step" in t else "sine" if "sine" in t else None
     if kind is None or ("step" in t and "sine" in t):
         raise _err(where, "a [[test]] needs exactly one of 'step' (a length) or 'sine' (a frequency)")
-    _check_keys(where, t, _STEP_KEYS if kind == "step" else _SINE_KEYS, f"a {kind} [[test]]")
+    check_table(
+        f"{where} (a {kind} test)", "", t, _STEP_KEYS if kind == "step" else _SINE_KEYS, list_known=True
+    )
     name = t.get("name")
     if not isinstance(name, str) or not _NAME.match(name):
         raise _err(f"{where}.name", f"{name!r}; a test name is letters, digits, '_', '-', '.' (at most 64)")
@@ -424,12 +413,8 @@ def _read_history(where: str, name: str, test, value, uncertainty, base: Path | 
             "missing: give the standard uncertainty of each column to fit, e.g. "
             'uncertainty = { X_mm = "5 um" }',
         )
-    _check_keys(
-        f"{where}.uncertainty",
-        uncertainty,
-        [h for h in header if h not in ("t_ms", "X_ref_mm")],
-        "uncertainty (the history's signal columns)",
-    )
+    signals = [h for h in header if h not in ("t_ms", "X_ref_mm")]  # the history's signal columns
+    check_table(f"{where}.uncertainty", "", uncertainty, signals, list_known=True)
     if not uncertainty:
         raise _err(f"{where}.uncertainty", "empty: name at least one column to fit")
     out = []
@@ -479,7 +464,7 @@ def _metric_rows(where: str, rows, tests: dict) -> list[MetricDatum]:
 
 
 def _read_metrics_file(where: str, table, base: Path | None, tests: dict) -> list[MetricDatum]:
-    _check_keys(f"{where} [metrics]", table, ("file",), "[metrics]")
+    check_table(where, "metrics", table, ("file",), list_known=True)
     path = _resolve(f"{where} [metrics].file", table.get("file"), base)
     text = read_text_file(path, what="metrics file", limit=MAX_DATA_BYTES)
     rows = list(csv.reader(io.StringIO(text)))
@@ -523,7 +508,7 @@ def calibration_from_dict(
     ``params`` (names, e.g. the command line's ``--params``) replaces the file's ``[fit]
     parameters`` before any check counts them: a name the file lists keeps its ``[fit].bounds``,
     another takes the study's range."""
-    _check_keys(where, data, _TOP, "a calibration file")
+    check_table(where, "", data, _TOP, list_known=True)
     unknowns = tuple(unknowns if unknowns is not None else study_unknowns(study))
     if "design" not in data:
         raise _err(where, "missing [design] (the measured design: A_r0, d, bender)")
@@ -552,7 +537,7 @@ def calibration_from_dict(
     rows = []
     for i, r in enumerate(inline, start=1):
         here = f"{where} [[metric]] #{i}"
-        _check_keys(here, r, _METRIC_COLUMNS + ("note",), "a [[metric]]")
+        check_table(here, "", r, _METRIC_COLUMNS + ("note",), list_known=True)
         rows.append((here, r))
     metrics += _metric_rows(where, rows, tests)
     seen = set()

@@ -13,8 +13,8 @@ from helpers.paths import ROOT
 
 from explorer.analysis.calibration.fitting import (
     CalibrationData,
-    design_system,
     fit,
+    measured_system,
     pool_mapper,
     serial_mapper,
     synthetic_data,
@@ -34,7 +34,7 @@ PAPER = {"A_r0": 1e-7, "d": 1e-3, "bender": "CMBR08", "x0": "fail-safe"}
 
 @pytest.fixture(scope="module")
 def system(study):
-    return design_system(study, PAPER)
+    return measured_system(study, PAPER)
 
 
 def _wanted(tests):

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from scipy.stats import chi2
 
-from explorer.analysis.calibration.fitting import CalibrationData, design_system, fit, synthetic_data
+from explorer.analysis.calibration.fitting import CalibrationData, fit, measured_system, synthetic_data
 from explorer.inputs.study import load_study
 from explorer.physics.transient import StepTest
 from explorer.physics.unknowns import unknown_by_name
@@ -26,7 +26,7 @@ WANTED = [
 @pytest.fixture(scope="module")
 def system():
     study = load_study(ROOT / "studies" / "paper.toml")
-    return design_system(study, {"A_r0": 1e-7, "d": 1e-3, "bender": "CMBR08", "x0": "fail-safe"})
+    return measured_system(study, {"A_r0": 1e-7, "d": 1e-3, "bender": "CMBR08", "x0": "fail-safe"})
 
 
 def _fit(system, shift_ms):

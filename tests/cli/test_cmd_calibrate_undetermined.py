@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from explorer.analysis.calibration.fitting import design_system
+from explorer.analysis.calibration.fitting import measured_system
 from explorer.cli.commands import main
 from explorer.inputs.study import load_study
 from explorer.physics.transient import StepTest, simulate
@@ -92,7 +92,7 @@ def test_calibrate_an_undetermined_parameter_on_the_command_line(tmp_path, capsy
     # the hold-out line quotes the calibrated study's own prediction ...
     (line,) = rec["holdout_summary"]["lines"]
     quoted = float(re.search(r"calibrated study ([-\d.e+]+)", line).group(1))
-    system = design_system(new, {"A_r0": 1e-7, "d": 1e-3, "bender": "CMBR08", "x0": "fail-safe"})
+    system = measured_system(new, {"A_r0": 1e-7, "d": 1e-3, "bender": "CMBR08", "x0": "fail-safe"})
     own = simulate(system, StepTest(step=0.7e-3, repeats=new.tests.step_repeats)).metrics["rise_time_ms"]
     assert math.isclose(quoted, own, rel_tol=1e-3), (line, own)
     # ... with its range over xi's interval (the whole range: undetermined) beside it

@@ -26,6 +26,17 @@ def _base(**over):
     "change, message",
     [
         ({"fit": {"parameters": ["filter_coeficient"]}}, "did you mean 'filter_coefficient'"),
+        # the key checks of every table are the study file's (one check for both file kinds)
+        (
+            {"fit": {"parameters": ["xi"], "bonds": {}}},
+            "[fit]: unknown key 'bonds'; did you mean 'bounds'?; allowed: parameters,",
+        ),
+        (
+            {"fit": {"parameters": ["xi"], "bounds": {"xi": {"mn": 1.2}}}},
+            "[fit.bounds.xi]: unknown key 'mn'; did you mean 'min'?; allowed: min, max",
+        ),
+        ({"design": "CMBR08"}, "[design] must be a table of keys, not 'CMBR08'"),
+        ({"desing": {}}, "unknown key 'desing'; did you mean 'design'?"),
         (
             {"fit": {"parameters": ["xi"], "starts": 0}},
             "[fit].starts: 0; must be a whole number from 1 to 64",

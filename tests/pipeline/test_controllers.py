@@ -1,6 +1,7 @@
 """Tuning and bands in the pipeline (explorer.pipeline.controllers)."""
 
 import math
+
 import pandas as pd
 import pytest
 
@@ -63,6 +64,7 @@ def test_band_columns_join_without_a_pandas_warning():
     import warnings
 
     import pandas as pd
+
     from explorer.analysis.control.bands import Band, BandResult
     from explorer.pipeline.controllers import BAND_METRICS, add_band_columns
 

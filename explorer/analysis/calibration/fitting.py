@@ -84,7 +84,7 @@ __all__ = [
     "CalibrationResult",
     "fit",
     "calibrate",
-    "design_system",
+    "measured_system",
     "consequence_bounds",
     "synthetic_data",
     "serial_mapper",
@@ -1023,8 +1023,8 @@ def synthetic_data(
     return tuple(out)
 
 
-def design_system(study, design: Mapping):
-    """The full model of the measured design ``{"A_r0", "d" [SI], "bender" name, "x0": [m], a rule
+def measured_system(study, design: Mapping):
+    """The full model (its system only) of the measured design ``{"A_r0", "d" [SI], "bender" name, "x0": [m], a rule
     name or None}`` in ``study`` (:func:`explorer.analysis.designs.full_model.design_system`)."""
     return _design_system(study, {k: design.get(k) for k in ("A_r0", "d", "bender", "x0")})[2]
 
@@ -1067,7 +1067,7 @@ def calibrate(
         if missing:
             raise StudyError(f"params: unknown parameter {missing[0]!r}; allowed: {', '.join(pool)}")
         chosen = tuple(by_name.get(n) or pool[n] for n in params)
-    system = design_system(study, spec.design)
+    system = measured_system(study, spec.design)
     settings = {
         "starts": spec.starts,
         "seed": spec.seed,

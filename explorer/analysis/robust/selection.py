@@ -56,7 +56,6 @@ __all__ = [
     "robust_selection",
     "RobustResult",
     "remnant_band",
-    "reference_table",
     "pairwise_min_distance",
     "yield_",
     "DEFAULT_MIN_YIELD",
@@ -340,24 +339,6 @@ class RobustResult:
     @property
     def met(self) -> bool:
         return self.ranking.met
-
-
-def reference_table(stage, benders_by_name, refs, *, fail_safe: bool):
-    """Design-table rows (nominal) of reference designs: each ``ref`` has name, A_r0, d [SI],
-    bender (name) and x0 [m]; a ``name`` column first."""
-    if not refs:
-        return None
-    bs = [benders_by_name[r["bender"]] for r in refs]
-    t = design_table(
-        stage,
-        [r["A_r0"] for r in refs],
-        [r["d"] for r in refs],
-        bs,
-        [r["x0"] for r in refs],
-        fail_safe=fail_safe,
-    )
-    t.insert(0, "name", [r["name"] for r in refs])
-    return t
 
 
 def robust_selection(

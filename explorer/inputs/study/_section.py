@@ -78,15 +78,19 @@ def nearest(key: str, known) -> str:
     return f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(sorted(known))}"
 
 
-def check_table(where: str, section: str, table, known=None) -> dict:
+def check_table(where: str, section: str, table, known=None, *, list_known: bool = False) -> dict:
     """``table`` when it is a TOML table whose keys are all in ``known`` (when given); else one
-    StudyError naming the file, the section and the nearest known key."""
+    StudyError naming the file, the table (``section``, a dotted TOML name such as ``fit.bounds``;
+    empty when ``where`` names it already) and the nearest known key, and with ``list_known``
+    every known key (the study's sections and the calibration file's tables share this check)."""
+    at = f"{where} [{section}]" if section else where
     if not isinstance(table, dict):
-        raise StudyError(f"{where} [{section}] must be a table of keys, not {table!r}")
+        raise StudyError(f"{at} must be a table of keys, not {table!r}")
     if known is not None:
         for key in table:
             if key not in known:
-                raise StudyError(f"{where} [{section}]: unknown key {key!r}{nearest(key, known)}")
+                listed = f"; allowed: {', '.join(known)}" if list_known else ""
+                raise StudyError(f"{at}: unknown key {key!r}{nearest(key, known)}{listed}")
     return table
 
 
