@@ -2,7 +2,8 @@
 
     tasks.py      one Task per (design, test), its content-hash key, code_version, the test objects
     cache.py      cache/<key>.json and histories/<key>.npz, written atomically; load_history
-    executors.py  where simulations run (serial, loky, dask) and the progress bar
+    executors.py  where simulations run (serial, loky, dask)
+    progress.py   the progress bars on a terminal (tqdm): simulations, tuning, bands, datasheet
     checks.py     the [requirements] checks of one confirmed design
     confirmation.py  the confirmation table and the final ranking
     report.py     report.html of a run (explorer.plots.report_page)
@@ -39,7 +40,7 @@ _WHERE = {
     "confirm": ".confirmation",
     "confirm_verdicts": ".confirmation",
     "final_ranking": ".confirmation",
-    "Progress": ".executors",
+    "Progress": ".progress",
     "run_tasks": ".executors",
     "runs_in_process": ".executors",
     "REPORT_POINTS": ".report.write",

@@ -42,6 +42,7 @@ from explorer.physics.transient import StepTest
 from explorer.physics.unknowns import apply_unknowns, compensation_unknowns, nominal_values
 from explorer.pipeline.checks import checked_metric
 from explorer.pipeline.executors import band_one
+from explorer.pipeline.progress import Progress
 from explorer.pipeline.scheduling import stoppable_batches
 from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
 
@@ -180,11 +181,20 @@ def _first_system(tasks) -> dict:
 
 
 def tune_tasks(
-    study, tasks: list[Task], tests, requirements, cache, *, backend: str = "serial", jobs: int = 1
+    study,
+    tasks: list[Task],
+    tests,
+    requirements,
+    cache,
+    *,
+    backend: str = "serial",
+    jobs: int = 1,
+    progress: bool | None = None,
 ) -> tuple[list[Task], dict]:
     """(tasks with each design's tuned controller, rank -> tuning record). ``tests``: the
     resolved ``[tests]``; ``requirements``: those in force. With ``[tuning] mode = "fixed"``
-    the tasks are returned as they are and each record says so."""
+    the tasks are returned as they are and each record says so. ``progress``: a bar of the
+    designs tuned, on a terminal."""
     tuning = study.tuning
     systems = _first_system(tasks)
     if not tuning.auto:
@@ -217,17 +227,19 @@ def tune_tasks(
             todo.append((rank, key, system))
         else:
             records[rank] = rec
-    if _parallel(backend, jobs, len(todo)):
-        outs = Parallel(n_jobs=jobs, backend="loky", **loky_kwargs())(
+    if _parallel(backend, jobs, len(todo)):  # in order, each as it is done (for the bar)
+        outs = Parallel(n_jobs=jobs, backend="loky", return_as="generator", **loky_kwargs())(
             delayed(_tune_one)(s, steps, reqs, spec) for _r, _k, s in todo
         )
     else:
-        outs = [_tune_one(s, steps, reqs, spec) for _r, _k, s in todo]
-    for (rank, key, _s), rec in zip(todo, outs):
-        rec["mode"] = "auto"
-        folder.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(folder / f"{key}.json", json.dumps(rec, indent=1, allow_nan=True))
-        records[rank] = rec
+        outs = (_tune_one(s, steps, reqs, spec) for _r, _k, s in todo)
+    with Progress(len(todo), progress, label="tuning", unit="design") as bar:
+        for (rank, key, _s), rec in zip(todo, outs):
+            rec["mode"] = "auto"
+            folder.mkdir(parents=True, exist_ok=True)
+            write_text_atomic(folder / f"{key}.json", json.dumps(rec, indent=1, allow_nan=True))
+            records[rank] = rec
+            bar.step()
     version_sim = code_version()
     out = []
     for t in tasks:
@@ -290,6 +302,7 @@ def band_simulations(
     jobs: int = 1,
     known: dict | None = None,
     stop=None,
+    progress: bool | None = None,
 ) -> dict:
     """Run (or read from the cache) every band run of ``tasks``' designs; ``{key: record}``, each
     stored in the cache the moment it returns. ``known``: records already in hand (by key).
@@ -299,10 +312,13 @@ def band_simulations(
     itself (:func:`band_results`) is assembled later from these records."""
     if not study.unknowns.enabled or not tasks:
         return {}
-    return _run_band_todo(_band_plan(study, tasks, tests, tuned)[3], cache, backend, jobs, known, stop)
+    todo = _band_plan(study, tasks, tests, tuned)[3]
+    return _run_band_todo(todo, cache, backend, jobs, known, stop, progress)
 
 
-def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None, stop=None) -> dict:
+def _run_band_todo(
+    todo, cache, backend: str, jobs: int, known: dict | None, stop=None, progress: bool | None = None
+) -> dict:
     folder = cache.dir / "bands"
     recs: dict = {}
     missing = []
@@ -313,23 +329,27 @@ def _run_band_todo(todo, cache, backend: str, jobs: int, known: dict | None, sto
         else:
             recs[item.key] = rec
 
+    bar = Progress(len(missing), progress, label="bands")
+
     def store(it, rec):
         folder.mkdir(parents=True, exist_ok=True)
         write_text_atomic(folder / f"{it.key}.json", json.dumps(rec, allow_nan=True))
         recs[it.key] = rec
+        bar.step()
 
-    if _parallel(backend, jobs, len(missing)):
-        for part in stoppable_batches(missing, stop):
-            outs = Parallel(n_jobs=jobs, backend="loky", batch_size=4, **loky_kwargs())(
-                delayed(band_one)(it.system, it.test) for it in part
-            )
-            for it, rec in zip(part, outs):
-                store(it, rec)
-    else:
-        for it in missing:
-            if stop is not None and stop.is_set():
-                break
-            store(it, band_one(it.system, it.test))
+    with bar:
+        if _parallel(backend, jobs, len(missing)):
+            for part in stoppable_batches(missing, stop):
+                outs = Parallel(
+                    n_jobs=jobs, backend="loky", batch_size=4, return_as="generator", **loky_kwargs()
+                )(delayed(band_one)(it.system, it.test) for it in part)
+                for it, rec in zip(part, outs):
+                    store(it, rec)
+        else:
+            for it in missing:
+                if stop is not None and stop.is_set():
+                    break
+                store(it, band_one(it.system, it.test))
     return recs
 
 

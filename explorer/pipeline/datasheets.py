@@ -61,6 +61,7 @@ def pipeline_runner(
             scheduler=scheduler,
             progress=progress,
             min_parallel=min_parallel,
+            label="datasheet",
         )
         if stats is not None:
             stats["tasks"] = stats.get("tasks", 0) + len(tasks)

@@ -6,10 +6,8 @@ with ``success`` False: the batch goes on.
 from __future__ import annotations
 
 import os
-import sys
 import tempfile
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,10 +21,11 @@ from explorer.core.workers import loky_kwargs  # every loky pool: workers exit w
 from explorer.physics.transient import StepTest, simulate
 from explorer.physics.transient.paper import paper_system
 from explorer.pipeline.cache import Cache
+from explorer.pipeline.progress import Progress
 from explorer.pipeline.scheduling import Background, stoppable_batches
 from explorer.pipeline.tasks import Task, simulate_task
 
-__all__ = ["run_tasks", "runs_in_process", "Progress", "band_one", "warm_worker", "prewarm"]
+__all__ = ["run_tasks", "runs_in_process", "band_one", "warm_worker", "prewarm"]
 
 
 def _run_one(task: Task, hist_dir: Path | None = None):
@@ -57,32 +56,6 @@ def band_one(system, test) -> dict:
     return rec
 
 
-class Progress:
-    """A progress bar on a terminal (stderr), silent in CI or when piped."""
-
-    def __init__(self, total: int, enabled: bool | None = None):
-        self.total, self.done, self.t0 = total, 0, time.perf_counter()
-        if enabled is None:
-            enabled = sys.stderr.isatty() and not os.environ.get("CI")
-        self.enabled = enabled and total > 0
-
-    def step(self, n: int = 1) -> None:
-        self.done += n
-        if self.enabled:
-            width = 30
-            fill = int(width * self.done / self.total)
-            el = time.perf_counter() - self.t0
-            sys.stderr.write(
-                f"\rsimulations [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} {el:.1f} s"
-            )
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
 def run_tasks(
     tasks: list[Task],
     cache: Cache,
@@ -93,6 +66,7 @@ def run_tasks(
     progress: bool | None = None,
     min_parallel: int = 0,
     stop: threading.Event | None = None,
+    label: str = "simulations",
 ) -> dict:
     """Run the tasks not in the cache, storing each result as it arrives; return key -> record.
 
@@ -101,7 +75,8 @@ def run_tasks(
     LocalCluster of ``jobs`` single-threaded workers when none is given). Under "loky", fewer
     than ``min_parallel`` tasks to run go serial (results are identical either way). ``stop``
     (a threading.Event, serial and loky): once set, no further task is started; those finished
-    are stored and returned.
+    are stored and returned. ``progress``: a bar named ``label`` on a terminal
+    (:class:`explorer.pipeline.progress.Progress`).
     """
     todo, results = [], {}
     seen = set()
@@ -112,7 +87,7 @@ def run_tasks(
         elif t.key not in seen:
             todo.append(t)
             seen.add(t.key)
-    bar = Progress(len(tasks), progress)
+    bar = Progress(len(tasks), progress, label=label)
     bar.step(sum(1 for t in tasks if t.key in results))
     meta = {t.key: {"rank": t.rank, "test": t.label, "design": t.system.bender.name} for t in todo}
 

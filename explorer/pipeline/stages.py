@@ -107,7 +107,14 @@ def plan_stage(ctx: RunContext, survey: Survey) -> Plan:
         ctx.wait_for_pool()  # the tuning's jobs use the pool started for the run
     with ctx.timed("tuning_s"):
         tasks, tuned = tune_tasks(
-            ctx.study, tasks, ctx.tests, ctx.requirements, ctx.cache, backend=ctx.backend, jobs=ctx.jobs
+            ctx.study,
+            tasks,
+            ctx.tests,
+            ctx.requirements,
+            ctx.cache,
+            backend=ctx.backend,
+            jobs=ctx.jobs,
+            progress=ctx.progress,
         )
     return Plan(tasks, tuned)
 
@@ -149,7 +156,14 @@ def search_stage(ctx: RunContext, survey: Survey) -> tuple[Plan, object]:
         robust.result.candidates = ranked.set_index("rank").loc[confirmed].reset_index()
         refs = robust.reference_tasks(ctx.study, ctx.tests)
         refs, tuned = tune_tasks(
-            ctx.study, refs, ctx.tests, ctx.requirements, ctx.cache, backend=ctx.backend, jobs=ctx.jobs
+            ctx.study,
+            refs,
+            ctx.tests,
+            ctx.requirements,
+            ctx.cache,
+            backend=ctx.backend,
+            jobs=ctx.jobs,
+            progress=ctx.progress,
         )
         done.tasks += refs
         done.tuned.update(tuned)
@@ -163,7 +177,14 @@ def _evaluate_round(ctx: RunContext, rows, done: Plan) -> list:
     tasks = build_tasks(study, rows, ctx.tests, len(rows))
     with ctx.timed("tuning_s"):
         tasks, tuned = tune_tasks(
-            study, tasks, ctx.tests, ctx.requirements, ctx.cache, backend=ctx.backend, jobs=ctx.jobs
+            study,
+            tasks,
+            ctx.tests,
+            ctx.requirements,
+            ctx.cache,
+            backend=ctx.backend,
+            jobs=ctx.jobs,
+            progress=ctx.progress,
         )
     kw = dict(backend=ctx.backend, jobs=ctx.jobs)
     with ctx.timed("simulations_s"):
@@ -177,7 +198,9 @@ def _evaluate_round(ctx: RunContext, rows, done: Plan) -> list:
             stop=ctx.stop,
         )
     with ctx.timed("bands_pool_s"):
-        known = band_simulations(study, tasks, ctx.tests, ctx.cache, tuned, **kw, stop=ctx.stop)
+        known = band_simulations(
+            study, tasks, ctx.tests, ctx.cache, tuned, **kw, stop=ctx.stop, progress=ctx.progress
+        )
         bands = band_results(study, tasks, results, ctx.tests, ctx.cache, tuned, **kw, known=known)
     done.tasks += tasks
     done.tuned.update(tuned)
@@ -229,6 +252,7 @@ def pool_stage(ctx: RunContext, plan: Plan) -> PoolWork:
                 backend=ctx.backend,
                 jobs=ctx.jobs,
                 stop=ctx.stop,
+                progress=ctx.progress,
             )
 
     if plan.tasks:
@@ -261,9 +285,16 @@ def optimum_stage(ctx: RunContext) -> Optimum:
     tasks = design_tasks(study, OPTIMUM_RANK, opt.optimum, ctx.tests, code_version())
     with ctx.timed("tuning_s"):
         tasks, tuned = tune_tasks(
-            study, tasks, ctx.tests, ctx.requirements, ctx.cache, backend="serial", jobs=1
+            study,
+            tasks,
+            ctx.tests,
+            ctx.requirements,
+            ctx.cache,
+            backend="serial",
+            jobs=1,
+            progress=ctx.progress,
         )
-    records = run_tasks(tasks, ctx.cache, backend="serial", progress=ctx.progress)
+    records = run_tasks(tasks, ctx.cache, backend="serial", progress=ctx.progress, label="optimum")
     return Optimum(opt, tasks, records, tuned)
 
 
@@ -345,7 +376,7 @@ def bands_stage(
         return Bands(None, {}, {})
     tuned = {**plan.tuned, **optimum.tuned}
     with ctx.timed("bands_here_s"):
-        known = band_simulations(ctx.study, optimum.tasks, ctx.tests, ctx.cache, tuned)
+        known = band_simulations(ctx.study, optimum.tasks, ctx.tests, ctx.cache, tuned, progress=ctx.progress)
         known.update(pool.work.second())
         bands = band_results(
             ctx.study,
