@@ -24,8 +24,15 @@ from explorer.inputs.study.tolerances import PARAMETERS
 
 @pytest.mark.slow
 def test_cli_run_writes_outputs(tmp_path):
+    """The paper's study with a short search (two rounds: the outputs and the exit status are the
+    point; CI's own run of the study as shipped checks its exit status against its answer too)."""
+    import re
+
+    text, n = re.subn(r"(?m)^budget = \d+", "budget = 1600", PAPER.read_text(encoding="utf-8"))
+    assert n == 1
+    study = write(tmp_path, text, name="paper.toml")
     out = tmp_path / "out"
-    r = run_cli("run", PAPER, "--out", out)
+    r = run_cli("run", study, "--out", out)
     # the exit status says what recommendation.json's status says: 0 when a design meets every
     # requirement, 5 when one passes the full model and only the yield is short, else 6
     rec = json.loads((out / "recommendation.json").read_text())
