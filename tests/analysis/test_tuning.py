@@ -26,14 +26,18 @@ from explorer.inputs.study.requirements import Requirement, study_requirements
 from explorer.inputs.study.tests import resolve_tests
 from explorer.inputs.study.tuning import parse_tuning
 from explorer.physics.transient import StepTest, simulate
+from explorer.pipeline.checks import checked_metric
 from explorer.pipeline.tasks import bench_tests
 
 PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08", "x0": "fail-safe"}  # the paper's own x0
 
 
-def _step_verdicts(study, system):
+def _step_verdicts(study, system, every_repeat: bool = True):
     """{requirement name: verdict} of every step requirement of ``study`` on ``system``, from
-    fresh simulations of the study's step tests."""
+    fresh simulations of the study's step tests, each checked as the run checks it: against the
+    worst repeat (explorer.pipeline.checks.checked_metric), the virgin step included; with
+    ``every_repeat`` False against the last repeat (what a tuning with ``every_repeat = false``
+    is scored on)."""
     tests = resolve_tests(study)
     reqs = study_requirements(study, tests)
     out, rises = {}, []
@@ -42,7 +46,7 @@ def _step_verdicts(study, system):
         rises.append(m.get("rise_time_ms_worst", m["rise_time_ms"]))
         for r in reqs:
             if r.test == label:
-                out[r.name] = r.verdict(m.get(r.metric))[0]
+                out[r.name] = r.verdict(m.get(checked_metric(r.metric, m) if every_repeat else r.metric))[0]
     return out, max(rises) if all(math.isfinite(x) for x in rises) else math.nan
 
 
@@ -58,10 +62,12 @@ def paper_tuned(paper):
 def test_paper_design_tuned_meets_the_default_requirements_and_beats_the_fixed_gains(paper, paper_tuned):
     fixed, auto = paper_tuned.iloc[0], paper_tuned.iloc[1]
     assert fixed["controller"] == "fixed" and fixed["K_p_V_per_mm"] == 9.0  # the paper's gains (Table 4)
-    verdicts, worst_auto = _step_verdicts(paper, paper_tuned.attrs["system"])
+    # on the last repeat, as this tuning is scored (on every repeat the virgin 0.3 mm step never
+    # settles with these gains: docs/control.md, the dead band)
+    verdicts, worst_auto = _step_verdicts(paper, paper_tuned.attrs["system"], every_repeat=False)
     assert verdicts and all(v == "met" for v in verdicts.values()), verdicts
     _, _, system = design_system(paper, PAPER_DESIGN)
-    fixed_verdicts, worst_fixed = _step_verdicts(paper, system)
+    fixed_verdicts, worst_fixed = _step_verdicts(paper, system, every_repeat=False)
     assert any(v != "met" for v in fixed_verdicts.values())  # the paper's gains miss some
     # worst case over the steps and their repeats: the paper's virgin 0.3 mm step takes 10.9 ms
     assert worst_auto < worst_fixed
@@ -143,13 +149,6 @@ def test_a_set_point_never_reached_on_any_repeat_is_infeasible_whatever_the_last
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="known, open: with the structure search and every-repeat scoring the tuner reports "
-    "rise_time_ms_worst_at_0.5mm = 7.34 ms (> 7) for this design, while a fresh simulation of the "
-    "study's 0.5 mm step with the tuned controller meets it: the tuner's runs and the study's tests "
-    "differ (repeats or sequence); to be reconciled, not hidden",
-    strict=False,
-)
 def test_small_d_cmbr07_tuning_reaches_every_set_point_on_every_repeat_or_says_so(paper):
     """The optimiser's design of the paper study (7 mm spool, fail-safe x0): the tuned gains reach
     every set point on every repeat (the tuner's runs, and fresh simulations of the study's steps),
