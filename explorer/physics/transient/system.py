@@ -163,7 +163,12 @@ class TransientSystem:
 
     def null_pressure(self) -> float:
         """Pilot pressure at null [Pa abs]: fixed orifice (11) in series with the roughness
-        leakage (14), (16), with the model's own laminar regularisation (bisection)."""
+        leakage (14), (16), with the model's own laminar regularisation (bisection). Computed
+        once per system (it is frozen; four callers ask for it in every run), kept outside its
+        fields: equality, hashing and the cache keys read the fields only."""
+        memo = self.__dict__.get("_null_pressure")
+        if memo is not None:
+            return memo
         op, oil = self.operating_point, self.oil
         pP, pT, rho, CD = op.supply_pressure, op.tank_pressure, oil.density, oil.discharge_coefficient
         Al = self.A_leak_valve
@@ -177,7 +182,9 @@ class TransientSystem:
                 lo = mid
             else:
                 hi = mid
-        return 0.5 * (lo + hi)
+        p = 0.5 * (lo + hi)
+        object.__setattr__(self, "_null_pressure", p)
+        return p
 
     def null_leakage_analytic(self) -> float:
         """Piezo-valve leakage per valve at null [m^3/s], turbulent orifices in series:
