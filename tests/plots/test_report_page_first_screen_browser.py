@@ -181,8 +181,8 @@ def test_report_answer_first_tables_and_lazy_figures(small_run, tmp_path):
         )
         assert 0 < first["status_bottom"] <= first["h"] and 0 < first["build_bottom"] <= first["h"]
         # the answer first: the search's sentence when the run searched ("No design meets ..." or
-        # "<design> meets every requirement ..."), else "Build <design>"
-        said = rec.get("answer") or "Build "
+        # "<design> meets every requirement ..."), else the recommendation's first sentence
+        said = rec.get("answer") or rec["sentences"][0]
         assert first["build"].startswith(said[:40]) and rec["design"]["bender"] in first["build"]
         assert first["t"] / 1e3 <= FIRST_SCREEN_S, first
         # the ranked table's first row: the robust ranking's first design

@@ -204,7 +204,7 @@ def test_the_page_through_every_step(server, capsys):
             card = page.inner_text(".job-done .recommendation")
             # the answer first: the search's sentence ("<design> meets every requirement ..." or
             # "No design meets ..."), or "Build <design>" for a run that did not search
-            assert "CMBR0" in card and ("Build CMBR0" in card or "meets" in card)
+            assert "CMBR0" in card and ("Build CMBR0" in card or "meets" in card or "Nearest: CMBR0" in card)
             assert page.locator(".job-done a", has_text="report.html").count() == 1
             page.locator("#run").scroll_into_view_if_needed()
             FIGURE.parent.mkdir(parents=True, exist_ok=True)

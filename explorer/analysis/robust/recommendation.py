@@ -312,7 +312,25 @@ def recommend(
     S = n_samples or (tol.n_samples if tol is not None else None)
 
     s = []
-    s.append(f"Build {_label(best)}.")
+    # "Build" only for a design the full model passed and whose yield meets the target: never
+    # for one that fails checks (a designer reads the first sentence as the instruction)
+    if passing and meets:
+        s.append(f"Build {_label(best)}.")
+    elif passing:
+        s.append(f"Best design: {_label(best)}; it passes the full model, but its yield is short (below).")
+    elif confirmed_any:
+        n_fail = _n_failed(best, best.get("confirmed_status"))
+        what = (
+            "its run failed"
+            if not math.isfinite(n_fail)
+            else f"it fails {n_fail:.0f} full-model check{'s' if n_fail != 1 else ''}"
+        )
+        s.append(
+            f"No confirmed design passes the full model. Nearest: {_label(best)} ({what}): not a design to "
+            "build as it stands."
+        )
+    else:
+        s.append(f"Best on the simplified model: {_label(best)} (not confirmed on the full model).")
     y, se = float(best["yield"]), _num(best.get("yield_se"))
     ytxt = f"{_pct(y)} of valves built to the declared tolerances meet every constraint" + (
         f" ({S} quasi-random samples, ±{_pct(se, 2)})" if S and se is not None else ""
