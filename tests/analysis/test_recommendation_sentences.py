@@ -99,3 +99,23 @@ def test_numbers_are_rounded_and_the_trade_reads_in_words():
             if num == "1024":  # the number of samples
                 continue
             assert len(num.replace(".", "").lstrip("0")) <= 3, (num, s)
+
+
+def test_build_only_for_a_design_that_passes_the_full_model_and_meets_the_yield():
+    """The first sentence is the instruction a designer reads: "Build" for a design the full model
+    passed with its yield at the target; never for one that fails full-model checks."""
+
+    def first(rows, min_yield):
+        return recommend(pd.DataFrame(rows), min_yield=min_yield, met=False, required=True, n_samples=1024)[
+            "sentences"
+        ][0]
+
+    passing = _row(confirmed_status="pass", n_requirements=28, n_met=28, **{"yield": 0.95})
+    assert first([passing], 0.9).startswith("Build CMBR08")
+    short = first([passing], 0.99)
+    assert short.startswith("Best design: CMBR08") and "yield is short" in short and "Build" not in short
+    failing = _row(confirmed_status="fail", n_requirements=28, n_met=24, **{"yield": 0.95})
+    miss = first([failing], 0.9)
+    assert miss.startswith("No confirmed design passes the full model. Nearest: CMBR08")
+    assert "fails 4 full-model checks" in miss and "not a design to build" in miss
+    assert first([_row()], 0.5).startswith("Best on the simplified model: CMBR08")
