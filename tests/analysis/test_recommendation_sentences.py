@@ -117,5 +117,8 @@ def test_build_only_for_a_design_that_passes_the_full_model_and_meets_the_yield(
     failing = _row(confirmed_status="fail", n_requirements=28, n_met=24, **{"yield": 0.95})
     miss = first([failing], 0.9)
     assert miss.startswith("No confirmed design passes the full model. Nearest: CMBR08")
-    assert "fails 4 full-model checks" in miss and "not a design to build" in miss
+    assert "fails 4 full-model checks at nominal" in miss and "not a design to build" in miss
+    band = "a at the band's worst case: 1; b at the band's worst case: 2"
+    banded = first([{**failing, "robust_failed": band}], 0.9)
+    assert "fails 4 full-model checks at nominal, 2 at the worst case of the unknowns' band" in banded
     assert first([_row()], 0.5).startswith("Best on the simplified model: CMBR08")

@@ -323,8 +323,12 @@ def recommend(
         what = (
             "its run failed"
             if not math.isfinite(n_fail)
-            else f"it fails {n_fail:.0f} full-model check{'s' if n_fail != 1 else ''}"
+            else f"it fails {n_fail:.0f} full-model check{'s' if n_fail != 1 else ''} at nominal"
         )
+        band = best.get("robust_failed")
+        n_band = len([x for x in str(band).split("; ") if x]) if isinstance(band, str) and band else 0
+        if n_band and math.isfinite(n_fail):
+            what += f", {n_band} at the worst case of the unknowns' band"
         s.append(
             f"No confirmed design passes the full model. Nearest: {_label(best)} ({what}): not a design to "
             "build as it stands."
