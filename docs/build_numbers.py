@@ -42,8 +42,8 @@ STORE = DOCS / "numbers.json"
 PAPER = ROOT / "studies" / "paper.toml"
 SPAN = re.compile(r"<!-- num:([A-Za-z0-9_]+) -->(.*?)<!-- /num -->", re.S)
 
-#: the paper's own design (its Table 3)
-PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"}
+#: the paper's own design (its Table 3), with its own pre-compression (the fail-safe value, eq 34)
+PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08", "x0": "fail-safe"}
 
 
 def doc_files() -> list[Path]:
