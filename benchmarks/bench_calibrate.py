@@ -19,7 +19,7 @@ import argparse
 import time
 from pathlib import Path
 
-from explorer.analysis.calibration.fitting import calibrate, design_system
+from explorer.analysis.calibration.fitting import calibrate, measured_system
 from explorer.inputs.calibration_file import load_calibration
 from explorer.inputs.study import load_study
 from explorer.physics.transient import simulate
@@ -36,7 +36,7 @@ def main() -> None:
     args = ap.parse_args()
     study = load_study(ROOT / "studies" / "paper.toml")
     spec = load_calibration(ROOT / "studies" / "calibration" / "paper_rig.toml", study)
-    system = design_system(study, spec.design)
+    system = measured_system(study, spec.design)
     for t in spec.data.tests.values():  # compile and warm up
         simulate(system, t)
     t0 = time.perf_counter()

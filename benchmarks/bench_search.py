@@ -4,7 +4,8 @@
 * ``explorer run studies/paper.toml`` from a fresh output directory, cold (nothing of the study
   computed; numba's compiled code cached), ``--jobs 2``: its wall time, the search's rounds and
   simulations (``search.json``) and the answer's status (``recommendation.json``). Target: at
-  most 120 s on 2 cores. ``--no-loop`` skips it.
+  most 120 s on 2 cores. ``--no-loop`` skips it; ``--with-small-hp`` adds the same for
+  ``studies/small_high_pressure.toml`` (6 mm, 350 bar; the everyday target: 30 s cold).
 
 * the package's sweep with ``[design_space] x0 = "free"``: every point of each (A_r0, d,
   bender)'s x0 axis checked against (31)-(34) and counted, and the free x0 rule's point kept per
@@ -166,8 +167,13 @@ ROOT = Path(__file__).resolve().parents[1]
 LOOP_TARGET_S = 120.0
 
 
-def paper_loop_figures() -> dict:
-    """The paper study's whole run with its closed loop, fresh output directory, 2 jobs."""
+#: the 6 mm / 350 bar valve's study: its cold run's target (everyday use), seconds on 2 cores
+SMALL_HP_TARGET_S = 30.0
+
+
+def paper_loop_figures(study: str = "studies/paper.toml") -> dict:
+    """A study's whole run with its closed loop (default the paper's), fresh output directory,
+    2 jobs."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "paper"
         cmd = [
@@ -175,7 +181,7 @@ def paper_loop_figures() -> dict:
             "-m",
             "explorer.cli",
             "run",
-            "studies/paper.toml",
+            study,
             "--out",
             str(out),
             "--jobs",
@@ -210,6 +216,15 @@ def main():
             f"stop: {s.get('stop')}; status {g['status']!r}; load average {os.getloadavg()[0]:.1f}"
         )
         print(f"answer: {g['answer']}")
+        if "--with-small-hp" in sys.argv:  # the 6 mm / 350 bar valve's study, cold (about 200 s)
+            g = paper_loop_figures("studies/small_high_pressure.toml")
+            s = g["search"]
+            print(
+                f"small_high_pressure study, closed loop, cold, --jobs 2: {g['wall_s']:.1f} s (target <= "
+                f"{SMALL_HP_TARGET_S:.0f} s: {'meets' if g['wall_s'] <= SMALL_HP_TARGET_S else 'misses'}), "
+                f"exit status {g['exit']}; {s.get('n_rounds')} rounds, {s.get('simulations')} simulations; "
+                f"status {g['status']!r}; load average {os.getloadavg()[0]:.1f}"
+            )
     f = x0_axis_figures()
     na, nd, nx, nb = f["shape"]
     print(

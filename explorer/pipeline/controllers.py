@@ -198,16 +198,7 @@ def tune_tasks(
     tuning = study.tuning
     systems = _first_system(tasks)
     if not tuning.auto:
-        return tasks, {
-            rank: {
-                "mode": "fixed",
-                "success": True,
-                "gains": {g: getattr(s.controller, g) for g in GAINS},
-                "anti_windup": s.controller.anti_windup,
-                "structure": s.controller.structure,
-            }
-            for rank, s in systems.items()
-        }
+        return tasks, {rank: _fixed_record(s) for rank, s in systems.items()}
     spec = TuningSpec(**tuning.spec_kwargs())
     steps = step_tests(bench_tests(tests))
     if not steps:
@@ -240,6 +231,22 @@ def tune_tasks(
             write_text_atomic(folder / f"{key}.json", json.dumps(rec, indent=1, allow_nan=True))
             records[rank] = rec
             bar.step()
+    return _with_tuned_controllers(tasks, records), records
+
+
+def _fixed_record(system) -> dict:
+    """The tuning record of a design confirmed with the study's own gains (mode "fixed")."""
+    return {
+        "mode": "fixed",
+        "success": True,
+        "gains": {g: getattr(system.controller, g) for g in GAINS},
+        "anti_windup": system.controller.anti_windup,
+        "structure": system.controller.structure,
+    }
+
+
+def _with_tuned_controllers(tasks: list[Task], records: dict) -> list[Task]:
+    """The tasks with each design's tuned controller (a failed tuning keeps the study's)."""
     version_sim = code_version()
     out = []
     for t in tasks:
@@ -249,7 +256,7 @@ def tune_tasks(
             continue
         sysg = t.system.with_(**controller_kwargs(rec))
         out.append(Task(task_key(sysg, t.test, version_sim), t.rank, t.label, sysg, t.test))
-    return out, records
+    return out
 
 
 def controller_kwargs(rec: dict) -> dict:

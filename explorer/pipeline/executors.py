@@ -75,18 +75,9 @@ def run_tasks(
     LocalCluster of ``jobs`` single-threaded workers when none is given). Under "loky", fewer
     than ``min_parallel`` tasks to run go serial (results are identical either way). ``stop``
     (a threading.Event, serial and loky): once set, no further task is started; those finished
-    are stored and returned. ``progress``: a bar named ``label`` on a terminal
-    (:class:`explorer.pipeline.progress.Progress`).
+    are stored and returned. ``progress``: a bar named ``label`` on a terminal.
     """
-    todo, results = [], {}
-    seen = set()
-    for t in tasks:
-        rec = cache.get(t.key)
-        if rec is not None:
-            results[t.key] = rec
-        elif t.key not in seen:
-            todo.append(t)
-            seen.add(t.key)
+    todo, results = _split_cached(tasks, cache)
     bar = Progress(len(tasks), progress, label=label)
     bar.step(sum(1 for t in tasks if t.key in results))
     meta = {t.key: {"rank": t.rank, "test": t.label, "design": t.system.bender.name} for t in todo}
@@ -118,6 +109,19 @@ def run_tasks(
     finally:
         bar.close()
     return results
+
+
+def _split_cached(tasks: list[Task], cache: Cache) -> tuple[list[Task], dict]:
+    """(the distinct tasks still to run, key -> record of those in the cache)."""
+    todo, results, seen = [], {}, set()
+    for t in tasks:
+        rec = cache.get(t.key)
+        if rec is not None:
+            results[t.key] = rec
+        elif t.key not in seen:
+            todo.append(t)
+            seen.add(t.key)
+    return todo, results
 
 
 def runs_in_process(backend: str, jobs: int, n_todo: int, min_parallel: int) -> bool:
