@@ -64,6 +64,21 @@ class PoolWork:
         return self.in_pool and not self.work.done
 
 
+def _tune(ctx: RunContext, tasks: list, here: bool = False):
+    """:func:`tune_tasks` of ``tasks`` in the run's context: on the run's backend, or here
+    (serial) with ``here``; the progress bar as the run asks."""
+    return tune_tasks(
+        ctx.study,
+        tasks,
+        ctx.tests,
+        ctx.requirements,
+        ctx.cache,
+        backend="serial" if here else ctx.backend,
+        jobs=1 if here else ctx.jobs,
+        progress=ctx.progress,
+    )
+
+
 def start_pool(ctx: RunContext) -> None:
     """Start the pool's workers while the sweep runs, when a fresh run's simulations call for it:
     the confirmation's and, with ``[unknowns]``, each design's band (samples x tests more)."""
@@ -106,16 +121,7 @@ def plan_stage(ctx: RunContext, survey: Survey) -> Plan:
         ctx.say(f"tuning {n} design{'s' if n != 1 else ''} on the full model ...")
         ctx.wait_for_pool()  # the tuning's jobs use the pool started for the run
     with ctx.timed("tuning_s"):
-        tasks, tuned = tune_tasks(
-            ctx.study,
-            tasks,
-            ctx.tests,
-            ctx.requirements,
-            ctx.cache,
-            backend=ctx.backend,
-            jobs=ctx.jobs,
-            progress=ctx.progress,
-        )
+        tasks, tuned = _tune(ctx, tasks)
     return Plan(tasks, tuned)
 
 
@@ -155,16 +161,7 @@ def search_stage(ctx: RunContext, survey: Survey) -> tuple[Plan, object]:
         confirmed = [int(r) for rd in result.rounds for r in rd.ranks]
         robust.result.candidates = ranked.set_index("rank").loc[confirmed].reset_index()
         refs = robust.reference_tasks(ctx.study, ctx.tests)
-        refs, tuned = tune_tasks(
-            ctx.study,
-            refs,
-            ctx.tests,
-            ctx.requirements,
-            ctx.cache,
-            backend=ctx.backend,
-            jobs=ctx.jobs,
-            progress=ctx.progress,
-        )
+        refs, tuned = _tune(ctx, refs)
         done.tasks += refs
         done.tuned.update(tuned)
     return done, result
@@ -176,16 +173,7 @@ def _evaluate_round(ctx: RunContext, rows, done: Plan) -> list:
     ctx.say(f"search: {len(rows)} designs through the full model ...")
     tasks = build_tasks(study, rows, ctx.tests, len(rows))
     with ctx.timed("tuning_s"):
-        tasks, tuned = tune_tasks(
-            study,
-            tasks,
-            ctx.tests,
-            ctx.requirements,
-            ctx.cache,
-            backend=ctx.backend,
-            jobs=ctx.jobs,
-            progress=ctx.progress,
-        )
+        tasks, tuned = _tune(ctx, tasks)
     kw = dict(backend=ctx.backend, jobs=ctx.jobs)
     with ctx.timed("simulations_s"):
         results = run_tasks(
@@ -284,16 +272,7 @@ def optimum_stage(ctx: RunContext) -> Optimum:
         return Optimum(opt, [], {}, {})
     tasks = design_tasks(study, OPTIMUM_RANK, opt.optimum, ctx.tests, code_version())
     with ctx.timed("tuning_s"):
-        tasks, tuned = tune_tasks(
-            study,
-            tasks,
-            ctx.tests,
-            ctx.requirements,
-            ctx.cache,
-            backend="serial",
-            jobs=1,
-            progress=ctx.progress,
-        )
+        tasks, tuned = _tune(ctx, tasks, here=True)
     records = run_tasks(tasks, ctx.cache, backend="serial", progress=ctx.progress, label="optimum")
     return Optimum(opt, tasks, records, tuned)
 

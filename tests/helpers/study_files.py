@@ -14,6 +14,30 @@ top_k = 2
 """
 
 
+#: a small study whose one design is tuned ([tuning] auto, a short budget) and banded (two
+#: samples): the tuning, the simulations and the bands of a run in seconds
+SMALL_AUTO = """
+[study]
+name = "small_auto"
+[design_space]
+A_r0 = { min = "0.08 mm^2", max = "0.2 mm^2", n = 7 }
+d = { min = "0.8 mm", max = "1.2 mm", n = 5 }
+benders = ["CMBR08"]
+[ranking]
+top_k = 1
+[tests]
+steps = ["0.5 mm"]
+sines = []
+step_repeats = 1
+[tuning]
+max_simulations = 20
+scan = 8
+[unknowns]
+samples = 2
+robust = true
+"""
+
+
 def write(tmp_path, text, name="s.toml"):
     """``text`` written to tmp_path/name; its path."""
     p = tmp_path / name

@@ -6,31 +6,13 @@ from __future__ import annotations
 import re
 
 import pytest
+from helpers.study_files import SMALL_AUTO
 
 import explorer
 from explorer.pipeline.progress import Progress, bars_wanted
 
-SMALL = """
-[study]
-name = "small_bars"
-[design_space]
-A_r0 = { min = "0.08 mm^2", max = "0.2 mm^2", n = 5 }
-d = { min = "0.8 mm", max = "1.2 mm", n = 4 }
-benders = ["CMBR08"]
-[ranking]
-top_k = 1
-[tests]
-steps = ["0.5 mm"]
-sines = []
-step_repeats = 1
-[tuning]
-max_simulations = 12
-scan = 6
-[search]
-enabled = false
-[unknowns]
-samples = 2
-"""
+#: the tuning study of the pipeline tests, confirmed once (no search): one bar of each kind
+SMALL = SMALL_AUTO + "[search]\nenabled = false\n"
 
 
 def test_a_bar_counts_to_its_total_and_is_silent_when_off(capsys):
