@@ -14,7 +14,11 @@ nothing changed reads them back instead of recomputing them.
   and the report's own sha256 are kept in ``cache/memo/report.json``, and when both match the
   report on disk is the report of this run and is not rewritten.
 
-Both live in ``cache/memo/``, apart from the simulation records of ``cache/*.json``.
+* The closed loop's surrogate of each round (:func:`surrogate_memo`) is a function of the round's
+  training data, the code and scikit-learn's version: kept as ``cache/memo/surrogate-<key>.pkl``,
+  signed as the optimiser's result is.
+
+All live in ``cache/memo/``, apart from the simulation records of ``cache/*.json``.
 
 "The code" is every Python source file of the package (:func:`package_code_hash`), so an edit
 anywhere invalidates both.
@@ -34,7 +38,15 @@ from pathlib import Path
 from explorer.core.io import write_bytes_atomic, write_text_atomic
 from explorer.core.version import __version__
 
-__all__ = ["package_code_hash", "cached_optimise", "cached_report", "optimise_key", "report_key", "MEMO_DIR"]
+__all__ = [
+    "package_code_hash",
+    "cached_optimise",
+    "cached_report",
+    "optimise_key",
+    "report_key",
+    "surrogate_memo",
+    "MEMO_DIR",
+]
 
 #: where the memoised results live, inside a run's cache directory
 MEMO_DIR = "memo"
@@ -121,6 +133,14 @@ def cached_optimise(study, cache_dir, optimise, objective=None):
     """``optimise(study)`` (or ``optimise(study, objective=...)``), read back from ``cache_dir`` when
     the same study and code were optimised before; the result is stored otherwise."""
     path = Path(cache_dir) / MEMO_DIR / f"optimise-{optimise_key(study, objective)[:32]}.pkl"
+    if objective is None:
+        return _signed_pickle(path, lambda: optimise(study))
+    return _signed_pickle(path, lambda: optimise(study, objective=objective))
+
+
+def _signed_pickle(path: Path, compute):
+    """The object pickled at ``path`` when its signature is this user's, else ``compute()``,
+    stored there signed (nothing stored without a signing key)."""
     key = _signing_key()
     if key is not None and path.is_file() and not path.is_symlink():
         blob = path.read_bytes()
@@ -130,11 +150,28 @@ def cached_optimise(study, cache_dir, optimise, objective=None):
                 return pickle.loads(data)  # signed by this user's key: written by this tool, not planted
             except (pickle.UnpicklingError, AttributeError, ImportError, EOFError, TypeError, ValueError):
                 pass  # written by another version of a library: recompute
-    res = optimise(study) if objective is None else optimise(study, objective=objective)
+    res = compute()
     if key is not None:
         data = pickle.dumps(res, protocol=pickle.HIGHEST_PROTOCOL)
         write_bytes_atomic(path, _sign(key, data) + data)
     return res
+
+
+def surrogate_memo(cache_dir):
+    """The closed loop's memo of its surrogate fits (:func:`explorer.analysis.search.run_search`'s
+    ``memo``): ``memo(key, fit)`` reads back the fitted surrogate of a round whose training data
+    hash to ``key`` (with this code and scikit-learn's version), else fits and stores it, so that a
+    rerun or a resumed run does not refit what it fitted before (a fit is the same model either way:
+    the loop is deterministic)."""
+    import sklearn  # the surrogate's library: another version may fit another model
+
+    folder = Path(cache_dir) / MEMO_DIR
+
+    def memo(key: str, fit):
+        full = hashlib.sha256(f"{key}|{package_code_hash()}|{sklearn.__version__}".encode()).hexdigest()
+        return _signed_pickle(folder / f"surrogate-{full[:32]}.pkl", fit)
+
+    return memo
 
 
 def _sha256_file(path: Path) -> str:

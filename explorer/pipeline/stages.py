@@ -28,7 +28,7 @@ from explorer.pipeline.controllers import (
 )
 from explorer.pipeline.datasheets import run_datasheets
 from explorer.pipeline.executors import prewarm, run_tasks
-from explorer.pipeline.memo import cached_optimise
+from explorer.pipeline.memo import cached_optimise, surrogate_memo
 from explorer.pipeline.robustness import robust_stage
 from explorer.pipeline.run_context import Answer, Bands, Confirmation, Optimum, Plan, RunContext, Survey
 from explorer.pipeline.scheduling import Background
@@ -156,6 +156,7 @@ def search_stage(ctx: RunContext, survey: Survey) -> tuple[Plan, object]:
         first=first,
         cost_estimate=cost,
         log=ctx.say,
+        memo=surrogate_memo(ctx.out / "cache"),
     )
     if robust is not None:  # the recommendation is made from every design the search confirmed
         confirmed = [int(r) for rd in result.rounds for r in rd.ranks]

@@ -96,3 +96,23 @@ def test_no_design_meets_and_each_trade_off_is_checked_by_rerunning_its_relaxed_
         assert len(ref) == 1 and _meets_every_row(tmp_path / name, int(ref["rank"].iloc[0])), row
         if "robust_status" in ref.columns:
             assert ref["robust_status"].iloc[0] == "pass", (row, ref.filter(like="robust").iloc[0].to_dict())
+
+
+@pytest.mark.slow
+def test_a_rerun_reads_the_surrogate_fits_back_and_follows_the_same_path(tmp_path, monkeypatch):
+    """Each round's fitted surrogate is kept in cache/memo/ (signed, keyed by its training data,
+    the code and scikit-learn's version): a rerun with nothing changed fits none and picks the
+    same rounds."""
+    res, rec = _run(tmp_path, "memo", "<= 10")
+    fits = sorted((tmp_path / "memo" / "cache" / "memo").glob("surrogate-*.pkl"))
+    assert res.search.n_rounds >= 2 and len(fits) == res.search.n_rounds - 1  # one fit per later round
+
+    from explorer.analysis.search import surrogate
+
+    def refuse(self, X, margins):
+        raise AssertionError("a rerun fitted the surrogate again")
+
+    monkeypatch.setattr(surrogate.Surrogate, "fit", refuse)
+    again, rec2 = _run(tmp_path, "memo", "<= 10")
+    assert [rd.ranks for rd in again.search.rounds] == [rd.ranks for rd in res.search.rounds]
+    assert rec2["status"] == rec["status"] and rec2["design"] == rec["design"]

@@ -28,6 +28,7 @@ run whose ``evaluate`` answers from the cache follows the same path.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -210,6 +211,7 @@ def run_search(
     cost_estimate: float | None = None,
     features: Iterable[str] | None = None,
     log: Callable[[str], None] | None = None,
+    memo: Callable | None = None,
 ) -> SearchResult:
     """Search the pool until ``top_k`` designs pass, or the budget is spent (see the module
     docstring).
@@ -231,6 +233,9 @@ def run_search(
         ``[tuning] max_simulations`` + tests x (1 + band samples)); default: the first round
         is started whatever it costs.
     log : called with one line per round (progress), or None.
+    memo : ``memo(key, fit) -> Surrogate``: where the caller keeps the surrogate fits (``key`` a
+        hash of the round's training data and settings; ``fit()`` fits), so that a rerun reads
+        them back; None: every fit is made.
     """
     requirements = tuple(requirements)
     if pool is None or not len(pool):
@@ -274,7 +279,7 @@ def run_search(
             idx = [position[r] for r in first if r in position][:n]
             p = np.full(len(pool), PRIOR_PROBABILITY)
         else:
-            model = _fit(res, requirements, X, surrogate, seed, position)
+            model = _fit(res, requirements, X, surrogate, seed, position, memo)
             idx, lp = _rank(model, X, yields, by_yield, available, n, Z, bender, min_separation)
             p = np.exp(lp)
         if res.n_rounds:
@@ -319,15 +324,26 @@ def _collect(outcomes: Iterable[Outcome], rows: pd.DataFrame) -> dict[int, Outco
     return got
 
 
-def _fit(res: SearchResult, requirements, X, kind, seed, position) -> Surrogate | None:
+def _fit(res: SearchResult, requirements, X, kind, seed, position, memo=None) -> Surrogate | None:
     """The surrogate fitted on every outcome so far, in the pool's order (not the arrival's);
-    None with fewer than two."""
+    None with fewer than two. ``memo(key, fit)``: the caller's store of fits, keyed by a hash of
+    the training data and the settings (None: always fit)."""
     known = sorted(res.outcomes, key=lambda r: position[r])
     if len(known) < 2:
         return None
     idx = [position[r] for r in known]
-    M = np.array([res.outcomes[r].margins(requirements) for r in known], dtype=float)
-    return Surrogate(kind, seed).fit(X[idx], M.reshape(len(known), -1))
+    M = np.array([res.outcomes[r].margins(requirements) for r in known], dtype=float).reshape(len(known), -1)
+    Xk = np.ascontiguousarray(X[idx], dtype=float)
+
+    def fit():
+        return Surrogate(kind, seed).fit(Xk, M)
+
+    if memo is None:
+        return fit()
+    h = hashlib.sha256(f"{kind}|{seed}|{Xk.shape}|{M.shape}|".encode())
+    h.update(Xk.tobytes())
+    h.update(np.ascontiguousarray(M).tobytes())
+    return memo(h.hexdigest(), fit)
 
 
 #: pool rows whose probability is predicted at once, in yield order (see :func:`_rank`)
