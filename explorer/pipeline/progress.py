@@ -36,6 +36,7 @@ class Progress:
         if self.enabled:
             from tqdm import tqdm  # deferred: only a terminal draws bars
 
+            tqdm.monitor_interval = 0  # no monitor thread: a run's threads are its own
             self._bar = tqdm(
                 total=total,
                 desc=label,

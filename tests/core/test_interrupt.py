@@ -75,7 +75,9 @@ def test_a_handled_ctrl_c_is_forgotten(capsys):
     try:
         _interrupt.install()
         with pytest.raises(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGINT)
+            # raised in this (the main) thread: os.kill may hand it to another thread of the
+            # process (a library's monitor thread), and the handler then runs later
+            signal.raise_signal(signal.SIGINT)
             for _ in range(1000):  # the handler runs at the next bytecode
                 pass
         assert _interrupt.pending()
