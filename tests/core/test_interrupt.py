@@ -3,7 +3,6 @@ a handled interrupt is forgotten."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
