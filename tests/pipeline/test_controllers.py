@@ -52,9 +52,8 @@ def test_band_columns_join_without_a_pandas_warning():
     tests = [f"{t}mm" for t in range(100)]
     bands = [Band(t, metric, 1.0, 0.5, 1.5, "N", 0.1) for t in tests]
     br = BandResult(bands, ("N",), [{}] * 16, {}, 0, 16)
-    confirmed = pd.DataFrame({"rank": [3, 7], f"{metric}_at_0mm_min": [9.0, 9.0]})
-    for i in range(120):
-        confirmed[f"c{i}"] = 0.0
+    wide = {f"c{i}": [0.0, 0.0] for i in range(120)}
+    confirmed = pd.DataFrame({"rank": [3, 7], f"{metric}_at_0mm_min": [9.0, 9.0], **wide})
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         out = add_band_columns(confirmed, {3: br})
