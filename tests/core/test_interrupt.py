@@ -72,6 +72,9 @@ def test_a_handled_ctrl_c_is_forgotten(capsys):
 
     previous = signal.getsignal(signal.SIGINT)
     try:
+        # Python's own handler first: a process started in the background by a shell without job
+        # control inherits SIGINT ignored, and install() then leaves it so (a background job)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         _interrupt.install()
         with pytest.raises(KeyboardInterrupt):
             # raised in this (the main) thread: os.kill may hand it to another thread of the
