@@ -32,7 +32,7 @@ def run(study: Path, out: Path, env: dict, *args) -> tuple[float, str]:
     t = time.perf_counter()
     r = subprocess.run(cmd, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t
-    if r.returncode != 0:
+    if r.returncode not in (0, 5, 6):  # 5, 6: completed, and no design meets (docs/running.md)
         sys.exit(f"explorer run failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
     m = re.search(r"^timings: (.*)$", r.stdout, re.M)
     return wall, m.group(1) if m else ""
@@ -61,6 +61,8 @@ def main():
         hs = run(heavy, tmp / "hserial", env, "--backend", "serial")
         hp = run(heavy, tmp / "hjobs2", env, "--jobs", "2")
         r1 = run(once, tmp / "once", env, "--jobs", "2")
+        # the 6 mm / 350 bar valve's study, cold (the everyday target: 30 s on 2 cores)
+        shp = run(ROOT / "studies" / "small_high_pressure.toml", tmp / "shp", env, "--jobs", "2")
     rows += [
         ("paper study, serial", *s),
         ("paper study, cold (fresh output directory), --jobs 2", *p),
@@ -68,11 +70,12 @@ def main():
         ("top 40 x 6 tests, serial", *hs),
         ("top 40 x 6 tests, --jobs 2", *hp),
         ("paper study, step_repeats = 1 (default 3), --jobs 2", *r1),
+        ("small_high_pressure study (6 mm, 350 bar), cold, --jobs 2", *shp),
     ]
     for name, wall, timings in rows:
         print(f"{name:<55}{wall:7.2f} s   [{timings}]")
     print(
-        f"cold end to end (fresh output directory, compiled code cached): {p[0]:.2f} s (target <= 20 s); "
+        f"cold end to end (fresh output directory, compiled code cached): {p[0]:.2f} s (target <= 15 s); "
         f"first run after an install, compiling the kernels: {rows[0][1]:.2f} s"
     )
     print(f"speed-up serial / --jobs 2, paper study end to end: {s[0] / p[0]:.2f}x (target >= 1.7x)")
@@ -82,6 +85,7 @@ def main():
         f"rerun with nothing changed: {c[0]:.2f} s = {c[0] / p[0]:.2f}x the cold-cache run ({p[0]:.2f} s), "
         f"target <= 2 s; stages: {c[1]}"
     )
+    print(f"the 6 mm / 350 bar valve's study, cold: {shp[0]:.2f} s (target <= 30 s)")
     sims = [
         float(m.group(1)) if (m := re.search(r"simulations ([0-9.]+) s", t)) else float("nan")
         for t in (p[1], r1[1])
