@@ -13,9 +13,11 @@ import html
 import json
 import os
 import re
+import select
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable", "chrome")
@@ -177,3 +179,98 @@ def assert_all_drawn(report: dict, n_expected: int) -> None:
         assert p["svg"] >= 1, f"{p['id']}: no SVG drawn"
         assert p["traces"] >= 1 and p["drawn"] >= 1, f"{p['id']}: no trace drawn ({p})"
     assert all(m["ok"] for m in report["menus"]), [m for m in report["menus"] if not m["ok"]]
+
+
+class DevToolsBrowser:
+    """Headless Chromium driven over ``--remote-debugging-pipe`` (the DevTools protocol on file
+    descriptors 3 and 4, NUL-separated JSON), in real time: ``--dump-dom`` runs pages on virtual
+    time, where ``performance.now()`` stops while the page waits on promises. ``flags``: the
+    browser's command-line flags; ``view``: (width, height) of the page's viewport, or None for
+    the window's."""
+
+    def __init__(self, chromium: str, workdir: Path, flags, view=None):
+        self._r_fd, w_browser = os.pipe()  # the browser writes to fd 4
+        r_browser, self._w_fd = os.pipe()  # the browser reads from fd 3
+        self._profile = tempfile.mkdtemp(prefix="profile-", dir=workdir)
+        self.view = view
+        cmd = [chromium, *flags, f"--user-data-dir={self._profile}", "--remote-debugging-pipe", "about:blank"]
+
+        def fds():  # in the child: its fd 3 and 4, inheritable
+            r, w = os.dup(r_browser), os.dup(w_browser)  # above 4, so dup2 never hits itself
+            os.dup2(r, 3)
+            os.dup2(w, 4)
+
+        self.t_start = time.perf_counter()
+        # fds 3 and 4 are set up after the fork (dup2 makes them inheritable), so keep fds open
+        self.proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            preexec_fn=fds,
+            close_fds=False,
+        )
+        os.close(r_browser)
+        os.close(w_browser)
+        self._buf = b""
+        self._id = 0
+        self.session = None
+
+    def send(
+        self, method: str, params: dict | None = None, session: str | None = None, timeout: float = 60.0
+    ):
+        self._id += 1
+        msg = {"id": self._id, "method": method, "params": params or {}}
+        if session:
+            msg["sessionId"] = session
+        os.write(self._w_fd, json.dumps(msg).encode() + b"\0")
+        deadline = time.monotonic() + timeout
+        while True:
+            while b"\0" in self._buf:
+                raw, self._buf = self._buf.split(b"\0", 1)
+                reply = json.loads(raw)
+                if reply.get("id") == self._id:
+                    assert "error" not in reply, reply
+                    return reply["result"]
+            left = deadline - time.monotonic()
+            assert left > 0, f"no reply to {method} within {timeout} s"
+            ready, _, _ = select.select([self._r_fd], [], [], left)
+            if ready:
+                chunk = os.read(self._r_fd, 1 << 20)
+                assert chunk, "the browser closed its pipe"
+                self._buf += chunk
+
+    def open(self, url: str) -> None:
+        """A new page at ``url`` (with ``view``: sized first, then navigated)."""
+        first = "about:blank" if self.view else url
+        target = self.send("Target.createTarget", {"url": first})["targetId"]
+        self.session = self.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
+        if self.view:
+            w, h = self.view
+            metrics = {"width": w, "height": h, "deviceScaleFactor": 1, "mobile": False}
+            self.send("Emulation.setDeviceMetricsOverride", metrics, self.session)
+            self.send("Page.navigate", {"url": url}, self.session)
+
+    def evaluate(self, expression: str, timeout: float = 60.0):
+        """The value of ``expression`` in the page (a promise awaited)."""
+        res = self.send(
+            "Runtime.evaluate",
+            {"expression": expression, "awaitPromise": True, "returnByValue": True},
+            self.session,
+            timeout,
+        )
+        assert "exceptionDetails" not in res, res
+        return res["result"].get("value")
+
+    def close(self) -> None:
+        try:
+            self.send("Browser.close", timeout=10)
+        except Exception:
+            pass
+        try:
+            self.proc.wait(timeout=10)
+        except Exception:
+            self.proc.kill()
+        os.close(self._r_fd)
+        os.close(self._w_fd)
+        shutil.rmtree(self._profile, ignore_errors=True)

@@ -13,14 +13,12 @@ from __future__ import annotations
 import json
 import os
 import re
-import select
 import shutil
-import subprocess
-import tempfile
 import time
 from pathlib import Path
 
 import pytest
+from helpers.browser import DevToolsBrowser
 
 ROOT = Path(__file__).resolve().parents[2]
 FIRST_SCREEN_S = 3.0
@@ -52,84 +50,6 @@ def _chromium() -> str:
     pytest.skip("headless Chromium not found (apt-get install -y chromium)")
 
 
-class _Browser:
-    def __init__(self, chromium: str, workdir: Path):
-        self._r, w_child = os.pipe()
-        r_child, self._w = os.pipe()
-        self._profile = tempfile.mkdtemp(prefix="profile-", dir=workdir)
-
-        def fds():
-            r, w = os.dup(r_child), os.dup(w_child)
-            os.dup2(r, 3)
-            os.dup2(w, 4)
-
-        self.proc = subprocess.Popen(
-            [chromium, *FLAGS, f"--user-data-dir={self._profile}", "--remote-debugging-pipe", "about:blank"],
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            preexec_fn=fds,
-            close_fds=False,
-        )
-        os.close(r_child)
-        os.close(w_child)
-        self._buf, self._id, self.session = b"", 0, None
-
-    def send(self, method, params=None, session=None, timeout=60.0):
-        self._id += 1
-        msg = {"id": self._id, "method": method, "params": params or {}}
-        if session:
-            msg["sessionId"] = session
-        os.write(self._w, json.dumps(msg).encode() + b"\0")
-        deadline = time.monotonic() + timeout
-        while True:
-            while b"\0" in self._buf:
-                raw, self._buf = self._buf.split(b"\0", 1)
-                reply = json.loads(raw)
-                if reply.get("id") == self._id:
-                    assert "error" not in reply, reply
-                    return reply["result"]
-            left = deadline - time.monotonic()
-            assert left > 0, f"no reply to {method} within {timeout} s"
-            if select.select([self._r], [], [], left)[0]:
-                chunk = os.read(self._r, 1 << 20)
-                assert chunk, "the browser closed its pipe"
-                self._buf += chunk
-
-    def open(self, url: str) -> None:
-        target = self.send("Target.createTarget", {"url": "about:blank"})["targetId"]
-        self.session = self.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
-        self.send(
-            "Emulation.setDeviceMetricsOverride",
-            {"width": VIEW[0], "height": VIEW[1], "deviceScaleFactor": 1, "mobile": False},
-            self.session,
-        )
-        self.send("Page.navigate", {"url": url}, self.session)
-
-    def js(self, expression: str, timeout: float = 60.0):
-        res = self.send(
-            "Runtime.evaluate",
-            {"expression": expression, "awaitPromise": True, "returnByValue": True},
-            self.session,
-            timeout,
-        )
-        assert "exceptionDetails" not in res, res
-        return res["result"].get("value")
-
-    def close(self) -> None:
-        try:
-            self.send("Browser.close", timeout=10)
-        except Exception:
-            pass
-        try:
-            self.proc.wait(timeout=10)
-        except Exception:
-            self.proc.kill()
-        os.close(self._r)
-        os.close(self._w)
-        shutil.rmtree(self._profile, ignore_errors=True)
-
-
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     """The paper's study on a coarse grid with three confirmed designs: the same report, faster."""
@@ -155,16 +75,18 @@ def test_report_answer_first_tables_and_lazy_figures(small_run, tmp_path):
     page = out / "report.html"
     n_div = page.read_text(encoding="utf-8").count('class="plotly-graph-div"')
     assert n_div >= 8
-    b = _Browser(_chromium(), tmp_path)
+    b = DevToolsBrowser(_chromium(), tmp_path, FLAGS, view=VIEW)
     try:
         b.send("Target.getTargets")
         b.open(page.as_uri())
         deadline = time.monotonic() + 60
-        while not b.js(f"location.href === {json.dumps(page.as_uri())} && document.readyState !== 'loading'"):
+        while not b.evaluate(
+            f"location.href === {json.dumps(page.as_uri())} && document.readyState !== 'loading'"
+        ):
             assert time.monotonic() < deadline, "the report did not load"
             time.sleep(0.02)
         # the first screen: the answer, with its status, inside the viewport, drawn within 3 s
-        first = b.js(
+        first = b.evaluate(
             "Promise.resolve(window.explorerFirstScreen).then(function (t) {"
             " var s = document.getElementById('answer-status'), a = document.getElementById('answer');"
             " var build = a ? a.querySelector('.build') : null;"
@@ -186,7 +108,7 @@ def test_report_answer_first_tables_and_lazy_figures(small_run, tmp_path):
         assert first["build"].startswith(said[:40]) and rec["design"]["bender"] in first["build"]
         assert first["t"] / 1e3 <= FIRST_SCREEN_S, first
         # the ranked table's first row: the robust ranking's first design
-        ranked = b.js(
+        ranked = b.evaluate(
             "(function () { var h = Array.prototype.find.call(document.querySelectorAll('h2'),"
             " function (e) { return e.textContent.indexOf('Ranked designs') === 0; });"
             " var t = h.parentNode.querySelector('table.data');"
@@ -200,14 +122,14 @@ def test_report_answer_first_tables_and_lazy_figures(small_run, tmp_path):
         assert int(row["rank"]) == int(robust["rank"].iloc[0]) and int(row["robust_order"]) == 1
         assert "full_model" in row and len(ranked["head"]) <= 15
         # no table row taller than its content: at most 200 px, every table of the page
-        heights = b.js(
+        heights = b.evaluate(
             "Array.prototype.map.call(document.querySelectorAll('table tr'), function (r) {"
             " return r.getBoundingClientRect().height; })"
         )
         print(f"{len(heights)} rows, tallest {max(heights):.0f} px")
         assert heights and max(heights) <= MAX_ROW_PX
         # lazy rendering: the last figure, scrolled to at once, is drawn before the page is done
-        last = b.js(
+        last = b.evaluate(
             "(async function () { var d = document.querySelectorAll('.plotly-graph-div');"
             " var gd = d[d.length - 1]; gd.scrollIntoView(); var t0 = performance.now();"
             " while (!gd.querySelector('svg.main-svg')) { await new Promise(function (r) { setTimeout(r, 50); });"
@@ -219,7 +141,7 @@ def test_report_answer_first_tables_and_lazy_figures(small_run, tmp_path):
         print("last figure after scrolling to it:", last)
         assert last["drawn"]
         # every figure drawn when scrolled to
-        drawn = b.js(
+        drawn = b.evaluate(
             "(async function () { var d = document.querySelectorAll('.plotly-graph-div'), n = 0;"
             " for (var i = 0; i < d.length; i++) { d[i].scrollIntoView(); var t0 = performance.now();"
             "  while (!d[i].querySelector('svg.main-svg') && performance.now() - t0 < 60000)"
@@ -230,7 +152,7 @@ def test_report_answer_first_tables_and_lazy_figures(small_run, tmp_path):
         )
         print("drawn", drawn["n"], "of", n_div, "order", drawn["times"].get("order"))
         assert drawn["n"] == n_div
-        errors = b.js("window.__errors || []")
+        errors = b.evaluate("window.__errors || []")
         assert errors == []
     finally:
         b.close()
