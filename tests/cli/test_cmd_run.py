@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 from helpers.cli import one_line_user_error, run_cli, run_explorer
+from helpers.columns import DESIGN_COLUMNS
 from helpers.design_core import design_core_samples
 from helpers.paths import PAPER, ROOT
 from helpers.sandbox import read_only_runner
@@ -45,25 +46,7 @@ def test_cli_run_writes_outputs(tmp_path):
     import pandas as pd
 
     ranked = pd.read_csv(out / "ranked.csv")
-    for col in [
-        "A_r0_mm2",
-        "d_mm",
-        "bender",
-        "x0_mm",
-        "x_max_mm",
-        "p_l_bar",
-        "p_r_bar",
-        "qvr_max_lpm",
-        "F_flow0_N",
-        "stroke_margin_um",
-        "force_margin_N",
-        "meter_ratio",
-        "q_null_lpm",
-        "Q_max_lpm",
-        "feasible",
-        "violated",
-        "pareto_rank",
-    ]:
+    for col in (*DESIGN_COLUMNS, "pareto_rank"):
         assert col in ranked.columns
     resolved = json.loads((out / "study.json").read_text())
     assert len(resolved["hash"]) == 64
