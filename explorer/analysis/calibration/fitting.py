@@ -672,7 +672,13 @@ def fit(
 
 def _refit_subset(prob: _Problem, u: np.ndarray, free: Sequence[int], max_nfev: int) -> np.ndarray:
     """``u`` with the parameters ``free`` refitted (the others held), from their values in ``u``."""
-    u = u.copy()
+    return _fit_free(prob, u.copy(), free, max_nfev, _TOLERANCES)[1]
+
+
+def _fit_free(prob: _Problem, u: np.ndarray, free: Sequence[int], max_nfev: int, tolerances: dict):
+    """(scipy's solution, ``u`` with its ``free`` entries replaced by the fit's, clipped to the unit
+    cube): a bounded least-squares fit of the parameters ``free`` from their values in ``u``, the
+    others held."""
 
     def full(v):
         w = u.copy()
@@ -686,9 +692,9 @@ def _refit_subset(prob: _Problem, u: np.ndarray, free: Sequence[int], max_nfev: 
         bounds=(0.0, 1.0),
         method="trf",
         max_nfev=max_nfev,
-        **_TOLERANCES,
+        **tolerances,
     )
-    return full(np.clip(sol.x, 0.0, 1.0))
+    return sol, full(np.clip(sol.x, 0.0, 1.0))
 
 
 def _profile(
@@ -725,23 +731,9 @@ def _profile_point(prob: _Problem, u_start: np.ndarray, j: int, g: float, max_nf
     u[j] = g
     if not free:
         return float(np.sum(prob.fun(u) ** 2)), u
-
-    def full(v):
-        w = u.copy()
-        w[free] = v
-        return w
-
-    sol = optimize.least_squares(
-        lambda v: prob.fun(full(v)),
-        u[free],
-        jac=lambda v: prob.jac(full(v), free),
-        bounds=(0.0, 1.0),
-        method="trf",
-        # warm-started from the neighbour's solution at a tolerance of 1e-2: a few iterations do
-        max_nfev=max(3, max_nfev // 10),
-        **_PROFILE_TOLERANCES,
-    )
-    return float(sol.fun @ sol.fun), full(np.clip(sol.x, 0.0, 1.0))
+    # warm-started from the neighbour's solution at a tolerance of 1e-2: a few iterations do
+    sol, w = _fit_free(prob, u, free, max(3, max_nfev // 10), _PROFILE_TOLERANCES)
+    return float(sol.fun @ sol.fun), w
 
 
 def _spread_points(u_cal: np.ndarray, idx: Sequence[int], box: Sequence[tuple], seed: int) -> list:
