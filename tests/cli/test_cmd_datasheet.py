@@ -5,38 +5,22 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 
 import pytest
+from helpers.cli import run_cli
 from helpers.paths import PAPER
+
+#: the paper's design on the command line
+PAPER_DESIGN = ("--Ar0", "0.1", "--d", "1", "--bender", "CMBR08")
 
 
 @pytest.mark.slow
 def test_cli_writes_the_contract_files(tmp_path):
     out = tmp_path / "ds"
-    cmd = [
-        sys.executable,
-        "-m",
-        "explorer.cli",
-        "datasheet",
-        str(PAPER),
-        "--Ar0",
-        "0.1",
-        "--d",
-        "1",
-        "--bender",
-        "CMBR08",
-        "--out",
-        str(out),
-        "--amplitudes",
-        "5,90",
-        "--frequencies",
-        "5,50,200,400",
-        "--backend",
-        "serial",
-    ]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    r = run_cli(
+        "datasheet", PAPER, *PAPER_DESIGN, "--out", out,
+        "--amplitudes", "5,90", "--frequencies", "5,50,200,400", "--backend", "serial",
+    )  # fmt: skip
     assert r.returncode in (0, 3), r.stderr
     assert "rise time" in r.stdout and "reference valve" in r.stdout
     for name in ("datasheet.html", "datasheet.json", "frequency_response.csv"):
@@ -71,24 +55,7 @@ def test_cli_writes_the_contract_files(tmp_path):
 
 
 def test_cli_bad_amplitude_is_one_line(tmp_path):
-    cmd = [
-        sys.executable,
-        "-m",
-        "explorer.cli",
-        "datasheet",
-        str(PAPER),
-        "--Ar0",
-        "0.1",
-        "--d",
-        "1",
-        "--bender",
-        "CMBR08",
-        "--out",
-        str(tmp_path),
-        "--amplitudes",
-        "5,abc",
-    ]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    r = run_cli("datasheet", PAPER, *PAPER_DESIGN, "--out", tmp_path, "--amplitudes", "5,abc")
     assert r.returncode == 2
     assert "--amplitudes" in r.stderr and "Traceback" not in r.stderr
 
