@@ -4,40 +4,19 @@ amplitude, which gains it used, --tune."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from helpers.cli import cli_json, run_explorer
+from helpers.cli import cli_json, run_cli, run_explorer
 from helpers.paths import PAPER, ROOT
+
+#: the paper's design on the command line
+PAPER_DESIGN = ("--Ar0", "0.1", "--d", "1.0", "--bender", "CMBR08")
 
 
 def test_cli_simulate_json_contract(tmp_path):
     plot = tmp_path / "step.html"
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "explorer.cli",
-            "simulate",
-            str(ROOT / "studies" / "paper.toml"),
-            "--Ar0",
-            "0.1",
-            "--d",
-            "1.0",
-            "--bender",
-            "CMBR08",
-            "--step",
-            "1",
-            "--json",
-            "--plot",
-            str(plot),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-    )
+    r = run_cli("simulate", PAPER, *PAPER_DESIGN, "--step", "1", "--json", "--plot", plot, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     for key in [
@@ -62,39 +41,12 @@ def test_cli_simulate_json_contract(tmp_path):
 
 
 def test_cli_simulate_sine_and_errors(tmp_path):
-    base = [
-        sys.executable,
-        "-m",
-        "explorer.cli",
-        "simulate",
-        str(ROOT / "studies" / "paper.toml"),
-        "--Ar0",
-        "0.1",
-        "--d",
-        "1.0",
-        "--bender",
-        "CMBR08",
-    ]
-    r = subprocess.run(base + ["--sine", "50", "--json"], capture_output=True, text=True, cwd=tmp_path)
+    r = run_cli("simulate", PAPER, *PAPER_DESIGN, "--sine", "50", "--json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["success"] and 0 < out["phase_lag_deg"] < 90 and out["amplitude_ratio_db"] < 0
-    bad = [
-        sys.executable,
-        "-m",
-        "explorer.cli",
-        "simulate",
-        str(ROOT / "studies" / "paper.toml"),
-        "--Ar0",
-        "0.03",
-        "--d",
-        "1.0",
-        "--bender",
-        "CMBR08",
-        "--step",
-        "1",
-    ]
-    r = subprocess.run(bad, capture_output=True, text=True, cwd=tmp_path)
+    no_operating_point = ("--Ar0", "0.03", "--d", "1.0", "--bender", "CMBR08")
+    r = run_cli("simulate", PAPER, *no_operating_point, "--step", "1", cwd=tmp_path)
     assert r.returncode == 2 and "no operating point" in r.stderr and "Traceback" not in r.stderr
 
 
