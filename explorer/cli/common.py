@@ -7,6 +7,7 @@ import sys
 import textwrap
 
 from explorer.cli.options import quantity_type
+from explorer.core.columns import DESIGN_CORE_COLUMNS
 from explorer.pipeline.one_design import GAINS_SHOWN, controller_used, fixed_gains_note
 
 __all__ = [
@@ -25,16 +26,7 @@ __all__ = [
 SUMMARY_COLUMNS = [
     "rank",
     "pareto_rank",
-    "bender",
-    "A_r0_mm2",
-    "d_mm",
-    "x0_mm",
-    "x_max_mm",
-    "qvr_max_lpm",
-    "stroke_margin_um",
-    "force_margin_N",
-    "meter_ratio",
-    "q_null_lpm",
+    *DESIGN_CORE_COLUMNS,
 ]
 
 CONFIRMED_COLUMNS = [

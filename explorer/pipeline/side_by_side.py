@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from explorer.analysis.designs.table import evaluate_designs
+from explorer.core.columns import DESIGN_CORE_COLUMNS
 from explorer.core.errors import StudyError
 from explorer.core.units import DISPLAY_FACTOR as F
 from explorer.inputs.study.tests import resolve_tests
@@ -22,16 +23,7 @@ __all__ = ["compare", "COMPARE_ROWS"]
 
 #: the simplified-model quantities shown by ``explorer compare`` (those present), in order
 COMPARE_ROWS = [
-    "bender",
-    "A_r0_mm2",
-    "d_mm",
-    "x0_mm",
-    "x_max_mm",
-    "qvr_max_lpm",
-    "stroke_margin_um",
-    "force_margin_N",
-    "meter_ratio",
-    "q_null_lpm",
+    *DESIGN_CORE_COLUMNS,
     "p_l_bar",
     "p_r_bar",
     "F_flow0_N",

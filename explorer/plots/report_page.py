@@ -15,6 +15,7 @@ import plotly.graph_objects as go
 import plotly.io as pio
 
 from explorer.analysis.survey.diagnosis import no_feasible_diagnosis
+from explorer.core.columns import DESIGN_CORE_COLUMNS
 from explorer.core.errors import ExplorerError
 from explorer.core.io import write_bytes_atomic, write_text_atomic
 from explorer.plots.maps import feasibility_map, paper_maps
@@ -41,16 +42,7 @@ RANKED_COLUMNS = [
     "full_model",
     "yield",
     "pareto_rank",
-    "bender",
-    "A_r0_mm2",
-    "d_mm",
-    "x0_mm",
-    "x_max_mm",
-    "qvr_max_lpm",
-    "stroke_margin_um",
-    "force_margin_N",
-    "meter_ratio",
-    "q_null_lpm",
+    *DESIGN_CORE_COLUMNS,
     "p_l_bar",
     "p_r_bar",
 ]

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from explorer.analysis.robust.tolerances import PARAMETERS, TOL_CONSTRAINTS, Tolerances
+from explorer.core.columns import DESIGN_CORE_COLUMNS
 from explorer.physics.constraints import CONSTRAINT_MEANING
 
 __all__ = ["recommend", "CONSTRAINT_TEXT"]
@@ -100,16 +101,7 @@ def _label(row) -> str:
 def _design(row) -> dict:
     keys = [
         "rank",
-        "bender",
-        "A_r0_mm2",
-        "d_mm",
-        "x0_mm",
-        "x_max_mm",
-        "qvr_max_lpm",
-        "stroke_margin_um",
-        "force_margin_N",
-        "meter_ratio",
-        "q_null_lpm",
+        *DESIGN_CORE_COLUMNS,
         "yield",
         "yield_se",
         "yield_no_remnant",

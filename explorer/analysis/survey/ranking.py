@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from explorer.analysis.designs.point import design_columns
+from explorer.core.columns import DESIGN_CORE_COLUMNS
 from explorer.core.jit import lazy_njit
 from explorer.physics.constraints import Stage
 
@@ -65,16 +66,7 @@ def order_designs(rank, qvr_max, stroke_margin, force_margin, A_r0, d, x0, bende
 TABLE_COLUMNS = [
     "rank",
     "pareto_rank",
-    "bender",
-    "A_r0_mm2",
-    "d_mm",
-    "x0_mm",
-    "x_max_mm",
-    "qvr_max_lpm",
-    "stroke_margin_um",
-    "force_margin_N",
-    "meter_ratio",
-    "q_null_lpm",
+    *DESIGN_CORE_COLUMNS,
     "x_null_um",
     "p_l_bar",
     "p_r_bar",

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from explorer.core.columns import DESIGN_CORE_COLUMNS
 from explorer.inputs.study.tests import label_freq, label_length
 from explorer.pipeline.cache import load_history
 from explorer.pipeline.report.bands_section import band_report_sections
@@ -34,16 +35,7 @@ REPORT_POINTS = 2000
 
 #: the optimum's columns in the report
 _OPTIMUM_KEYS = (
-    "bender",
-    "A_r0_mm2",
-    "d_mm",
-    "x0_mm",
-    "x_max_mm",
-    "qvr_max_lpm",
-    "stroke_margin_um",
-    "force_margin_N",
-    "meter_ratio",
-    "q_null_lpm",
+    *DESIGN_CORE_COLUMNS,
     "active",
     "why_not_better",
     "message",
