@@ -22,8 +22,13 @@ def test_x_max_times_d_independent_of_d(A_r0, d1, d2):
 
 @given(areas, areas)
 def test_qvr_max_increases_with_A_r0(a1, a2):
+    """Never decreasing, and strictly increasing where the areas differ by more than the rounding
+    of the computation (two areas one ulp apart can give the same flow: hypothesis found one)."""
     q = STAGE.ar0_quantities(np.array([a1, a2]))[2]
-    assert (q[0] < q[1]) == (a1 < a2) or a1 == a2
+    lo, hi = (q[0], q[1]) if a1 <= a2 else (q[1], q[0])
+    assert lo <= hi
+    if abs(a1 - a2) > 1e-9 * max(a1, a2):
+        assert lo < hi
 
 
 @given(st.floats(min_value=1e-9, max_value=2e-6))
