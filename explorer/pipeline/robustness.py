@@ -11,6 +11,7 @@ confirmation table, with ``source = "reference"`` and their ``name``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -22,8 +23,8 @@ import pandas as pd
 
 from explorer.analysis.designs.point import resolve_x0
 from explorer.analysis.robust.recommendation import recommend
-from explorer.analysis.robust.selection import remnant_band, robust_selection
-from explorer.analysis.robust.tolerances import study_tolerances
+from explorer.analysis.robust.selection import remnant_band, robust_selection, robust_table
+from explorer.analysis.robust.tolerances import draw_samples, study_tolerances
 from explorer.analysis.survey.ranking import design_table
 from explorer.core.io import dumps, write_text_atomic
 from explorer.core.units import DISPLAY_FACTOR
@@ -100,6 +101,29 @@ class RobustStage:
         out.insert(1, "recommended", rec.to_numpy())
         return pd.concat([out[rec], out[~rec]], ignore_index=True)
 
+    def drive_yields(self, confirmed):
+        """``confirmed`` with ``yield_drive``: each design's yield through the samples of the
+        ranking, its null leakage checked with the remnant its own tests leave
+        (``remnant_drive_V`` of :func:`explorer.analysis.designs.drive_remnant.drive_columns`)
+        instead of the bound the ranking uses; NaN without a measured drive. The same as
+        ``yield`` when the null leakage is not checked."""
+        if confirmed is None or not len(confirmed) or "remnant_drive_V" not in confirmed.columns:
+            return confirmed
+        study, tol = self.study, self.result.tolerances
+        stage, benders = study.stage(), list(study.catalog)
+        samples = draw_samples(tol, stage, benders)
+        out = confirmed.copy()
+        ys = np.full(len(out), np.nan)
+        for i, rem in enumerate(out["remnant_drive_V"].to_numpy(dtype=float)):
+            if math.isfinite(rem) and out["bender"].iloc[i] in study.catalog.names:
+                st = dataclasses.replace(stage, remnant_voltage=rem)
+                row = out.iloc[[i]][["bender", "A_r0_mm2", "d_mm", "x0_mm"]]
+                rt = robust_table(st, benders, row, tol, fail_safe=study.fail_safe, samples=samples)
+                ys[i] = float(rt["yield"].iloc[0])
+        at = out.columns.get_loc("q_null_drive_lpm") + 1
+        out.insert(at, "yield_drive", ys)
+        return out
+
     def recommend(self, confirmed, requirements=()) -> dict:
         """The recommendation from the candidates, with the full model's verdicts when there are any."""
         cand = _merge(self.result.candidates, confirmed)
@@ -152,8 +176,10 @@ def _json_row(row) -> dict:
         "stroke_margin_um",
         "force_margin_N",
         "q_null_lpm",
+        "q_null_drive_lpm",
         "yield",
         "yield_se",
+        "yield_drive",
         "stroke_margin_p05_um",
         "force_margin_p05_N",
         "q_null_p95_lpm",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from explorer.analysis.designs.drive_remnant import drive_columns
 from explorer.analysis.optimise import optimise
 from explorer.analysis.search import YieldModel, answer, attach_answer, outcome_from_runs, run_search
 from explorer.analysis.survey.study_survey import run_study
@@ -295,8 +296,10 @@ def confirmation_stage(
     lookup = robust.lookup(ranked) if robust is not None else ranked  # references: negative ranks
     best = optimum.result.optimum if optimum.result is not None else None
     confirmed = confirm(lookup, results, tasks, ctx.requirements, optimum=best, thresholds=thresholds)
+    confirmed = drive_columns(ctx.study, confirmed)  # the simplified null leakage at the tests' own drive
     verdicts = confirm_verdicts(lookup, results, tasks, ctx.requirements, optimum=best)
     if robust is not None:
+        confirmed = robust.drive_yields(confirmed)
         confirmed = robust.label(confirmed)  # the recommendation, its row first
         if ans is not None:
             _settle_answer(ans, robust.recommendation)

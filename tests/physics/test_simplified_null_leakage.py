@@ -229,3 +229,82 @@ def test_full_model_valve_area_is_the_p_norm_of_its_docstring(gap, d, p):
     An = math.pi * d * d / 4
     expected = Ac * (1.0 + (Ac / An) ** p) ** (-1.0 / p)
     assert M.valve_area(gap, d, r, False, p) == pytest.approx(expected, rel=1e-13, abs=1e-300)
+
+
+#: a 5 mm spool, 6 mm slot, 0.6 mm stroke stage at 280 bar with a CMBR05, A_r0 0.06 mm² and
+#: d 0.8 mm: floating at null after motion at x0 10-30 µm, seated at 50 µm
+SMALL_STAGE = {
+    "main_stage": {"spool_diameter": "5 mm", "slot_width": "6 mm", "max_stroke": "0.6 mm"},
+    "operating_point": {"supply_pressure": "280 bar"},
+}
+
+
+@pytest.mark.parametrize("x0_um", [10.0, 20.0, 30.0, 50.0])
+def test_null_leakage_at_the_tests_own_drive_matches_full_model(x0_um):
+    """After the study's largest step (the whole 0.6 mm stroke, the study's step_repeats
+    repeats), the simplified null leakage with the remnant of eq (24) after that test's own
+    drive (explorer.analysis.designs.drive_remnant, from the full model's V_amp_max_V) is
+    within 10 % of the full model's; the bound the ranking uses (drives to min(V_max,
+    K_a u_max)) is never below it."""
+    import pandas as pd
+
+    from explorer.analysis.designs.drive_remnant import drive_columns
+    from explorer.api import evaluate, simulate
+
+    study = load_study(ROOT / "studies" / "paper.toml").replace(**SMALL_STAGE)
+    design = dict(A_r0=0.06e-6, d=0.8e-3, bender="CMBR05", x0=x0_um * 1e-6)
+    reps = int(study.tests.step_repeats)
+    r = simulate(study, design, StepTest(0.6e-3, repeats=reps))
+    assert r.success, r.message
+    q_full = r.metrics["q_null_lpm_worst"]  # the worst repeat's
+    # the drive measured independently of the metric: the amplifier states of the history
+    h = r.history()
+    V = max(np.abs(h["Va_l"]).max(), np.abs(h["Va_r"]).max())
+    assert r.metrics["V_amp_max_V"] == pytest.approx(V, rel=1e-12)
+    assert 20.0 < V < 100.0  # the loop drives less than it can command
+    rec = evaluate(study, **design)
+    row = pd.DataFrame(
+        [
+            {
+                "bender": "CMBR05",
+                "A_r0_mm2": 0.06,
+                "d_mm": 0.8,
+                "x0_mm": x0_um * 1e-3,
+                "q_null_lpm": rec["q_null_lpm"],
+                "V_amp_max_V_at_0.6mm": V,
+            }
+        ]
+    )
+    out = drive_columns(study, row).iloc[0]
+    q_drive = float(out["q_null_drive_lpm"])
+    print(
+        f"x0 {x0_um:.0f} um: drive {V:.1f} V, |n| {out['remnant_drive_V']:.2f} V; simplified "
+        f"{q_drive:.4f} (bound {rec['q_null_lpm']:.4f}), full {q_full:.4f} L/min"
+    )
+    assert q_drive == pytest.approx(q_full, rel=0.10)
+    assert rec["q_null_lpm"] >= q_drive * (1 - 1e-12)
+
+
+def test_drive_columns_at_the_bound_are_the_rankings_figures():
+    """At the drive the ranking assumes (min(V_max, K_a u_max) = 100 V, or above it: the loop
+    cannot command more) the drive columns repeat the simplified q_null_lpm; a smaller drive
+    leaves a smaller remnant and a floating valve leaks less; no measured drive gives NaN."""
+    import pandas as pd
+
+    from explorer.analysis.designs.drive_remnant import drive_columns
+    from explorer.api import evaluate
+
+    study = load_study(ROOT / "studies" / "paper.toml")
+    design = dict(A_r0=1e-7, d=1e-3, bender="CMBR08", x0=20e-6)  # floats at null after motion
+    rec = evaluate(study, **design)
+    assert rec["x_null_um"] > 0
+    base = {"bender": "CMBR08", "A_r0_mm2": 0.1, "d_mm": 1.0, "x0_mm": 0.02, "q_null_lpm": rec["q_null_lpm"]}
+    volts = [100.0, 150.0, 50.0, float("nan")]
+    rows = pd.DataFrame([{**base, "V_amp_max_V_at_1mm": v, "V_amp_max_V_at_50Hz": v / 2} for v in volts])
+    out = drive_columns(study, rows)
+    q = out["q_null_drive_lpm"].to_numpy()
+    assert q[0] == pytest.approx(rec["q_null_lpm"], rel=1e-12)
+    assert q[1] == pytest.approx(q[0], rel=1e-12)  # clipped to what the loop can command
+    assert q[2] < q[0] and out["remnant_drive_V"].iloc[2] < out["remnant_drive_V"].iloc[0]
+    assert out["V_drive_max_V"].iloc[2] == 50.0  # the largest test's drive, not the sine's
+    assert np.isnan(q[3]) and np.isnan(out["remnant_drive_V"].iloc[3])

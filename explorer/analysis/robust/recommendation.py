@@ -108,6 +108,10 @@ def _design(row) -> dict:
         "yield_remnant_max",
         "remnant_V",
         "remnant_max_V",
+        "V_drive_max_V",
+        "remnant_drive_V",
+        "q_null_drive_lpm",
+        "yield_drive",
         "stroke_margin_p05_um",
         "force_margin_p05_N",
         "q_null_p95_lpm",
@@ -392,6 +396,16 @@ def recommend(
         + "), a worst case: the full model's value after each of the study's tests is q_null_lpm_at_<test> "
         "in the confirmed table."
     )
+    qd, vd = _num(best.get("q_null_drive_lpm")), _num(best.get("V_drive_max_V"))
+    if qd is not None and vd is not None:
+        yd = _num(best.get("yield_drive"))
+        s.append(
+            f"Its own tests drive the amplifiers to {vd:.3g} V, which leaves a remnant of "
+            f"{_f(best.get('remnant_drive_V'), '.2g')} V: with that remnant the simplified null leakage is "
+            f"{qd:.3g} L/min per valve"
+            + (f" and the yield {_pct(yd)}" if yd is not None else "")
+            + " (q_null_drive_lpm, yield_drive: the figures to compare with the full model's)."
+        )
     fm = _full_model_sentence(
         best,
         requirements,

@@ -177,14 +177,16 @@ class Study:
     def roughness(self) -> float:
         return self.pilot.r
 
-    def stage(self) -> Stage:
+    def stage(self, V_swing: float | None = None) -> Stage:
         """The simplified model's inputs. Its hysteresis remnant at null follows this study's
         full-model sections, so that both models describe one valve: eq (24) with ``[pilot]``'s
         Bouc-Wen coefficients (none with ``hysteresis = false``) after ``[tests] step_repeats``
-        drives to the largest voltage the loop commands, min(V_max, K_a u_max); the bore limit
-        as ``[pilot]`` sets it."""
+        drives to ``V_swing`` [V], by default the largest voltage the loop can command,
+        min(V_max, K_a u_max) (a bound: a design's own tests drive less, and the full model
+        measures how much, ``V_amp_max_V``); the bore limit as ``[pilot]`` sets it."""
         pl, amp = self.pilot, self.amplifier
-        swing = min(amp.V_max, amp.K_a * self.controller.u_max)
+        bound = min(amp.V_max, amp.K_a * self.controller.u_max)
+        swing = bound if V_swing is None else min(float(V_swing), bound)
         rem = (
             remnant_voltage(
                 pl.bw_alpha * pl.bw_dv, pl.bw_beta, pl.bw_delta, swing, int(self.tests.step_repeats)

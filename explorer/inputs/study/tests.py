@@ -58,6 +58,7 @@ COMMON_METRICS = (
     "qv_max_l_lpm",
     "qv_max_r_lpm",
     "p_min_bar",
+    "V_amp_max_V",
 )
 
 #: the null-leakage metrics measured after the last return to zero of every test

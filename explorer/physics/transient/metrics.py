@@ -50,10 +50,16 @@ def common_metrics(t, h) -> dict:
       opening max(x, 0) of either / each valve [mm];
     * ``v_max_mps``: largest spool speed |dX/dt| [m/s];
     * ``qv_max_lpm`` (and ``_l``, ``_r``): largest piezo-valve flow [L/min];
-    * ``p_min_bar``: lowest pilot pressure of either node [bar abs].
+    * ``p_min_bar``: lowest pilot pressure of either node [bar abs];
+    * ``V_amp_max_V``: largest amplifier output |V_amp| of either amplifier, eq (21) [V] (the
+      drive swing the hysteresis remnant of eq (24) after the test follows; absent when ``h``
+      has no amplifier states).
     """
     xl = np.maximum(h["x_l"], 0.0)
     xr = np.maximum(h["x_r"], 0.0)
+    extra = {}
+    if "Va_l" in h and "Va_r" in h:
+        extra["V_amp_max_V"] = float(max(np.abs(h["Va_l"]).max(), np.abs(h["Va_r"]).max()))
     return {
         "x_open_max_mm": float(max(xl.max(), xr.max()) * _MM),
         "x_open_max_l_mm": float(xl.max() * _MM),
@@ -63,6 +69,7 @@ def common_metrics(t, h) -> dict:
         "qv_max_l_lpm": float(h["qv_l"].max() * _LPM),
         "qv_max_r_lpm": float(h["qv_r"].max() * _LPM),
         "p_min_bar": float(min(h["p_l"].min(), h["p_r"].min()) * _BAR),
+        **extra,
     }
 
 

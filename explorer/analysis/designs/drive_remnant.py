@@ -1,0 +1,82 @@
+"""The null leakage after motion at the hysteresis remnant a design's own tests leave.
+
+The remnant force K_dv·|n| of eqs (23)-(24) decides whether a lightly pre-compressed valve
+floats off its seat at null, and how far. |n| grows with the largest voltage the amplifier
+drove before the return to null. Before any transient run, the simplified model takes the
+largest voltage the loop can command, min(V_max, K_a u_max) (:meth:`Study.stage`): a bound,
+which overstates the leakage of a floating valve whose tests drive less. On a 5 mm spool,
+280 bar stage with a CMBR05 at x0 30 µm, the tests drive 41 V, not 100 V, and the bound reads
+32 % above the full model.
+
+The full model measures each test's drive, ``V_amp_max_V`` (eq 21). Eq (24) after
+``[tests] step_repeats`` drives to the largest of a design's nominal tests gives the remnant
+those tests leave, ``remnant_drive_V``. The simplified null leakage with that remnant,
+``q_null_drive_lpm``, is the figure to compare with the full model's ``q_null_lpm_at_<test>``.
+The comparison is tested in ``tests/physics/test_simplified_null_leakage.py``.
+
+Pure: a study and a confirmation table in, the table with :data:`DRIVE_COLUMNS` out.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from explorer.core.units import DISPLAY_FACTOR as F
+from explorer.physics.constraints import evaluate_arrays
+
+__all__ = ["DRIVE_COLUMNS", "drive_swing", "drive_columns"]
+
+#: the columns :func:`drive_columns` adds: the largest drive of the design's nominal tests [V],
+#: the remnant |n| of eq (24) it leaves [V], and the simplified null leakage per valve [L/min]
+#: and opening [µm] with that remnant
+DRIVE_COLUMNS = ("V_drive_max_V", "remnant_drive_V", "q_null_drive_lpm", "x_null_drive_um")
+
+_PREFIX = "V_amp_max_V_at_"
+
+
+def drive_swing(row) -> float:
+    """The largest amplifier voltage [V] over a confirmed row's nominal tests
+    (``V_amp_max_V_at_<test>``; band columns ``..._min``/``..._max`` are not nominal); NaN
+    when no test reports one."""
+    vals = [
+        float(v)
+        for k, v in row.items()
+        if isinstance(k, str) and k.startswith(_PREFIX) and not k.endswith(("_min", "_max"))
+    ]
+    vals = [v for v in vals if math.isfinite(v)]
+    return max(vals) if vals else math.nan
+
+
+def drive_columns(study, confirmed):
+    """``confirmed`` (one row per confirmed design: ``bender``, ``A_r0_mm2``, ``d_mm``,
+    ``x0_mm`` and the full model's ``V_amp_max_V_at_<test>``) with :data:`DRIVE_COLUMNS` added.
+    A row with no measured drive (every run failed) gets NaN."""
+    if confirmed is None or not len(confirmed):
+        return confirmed
+    out = confirmed.copy()
+    cols = {c: np.full(len(out), np.nan) for c in DRIVE_COLUMNS}
+    for i, (_, row) in enumerate(out.iterrows()):
+        swing = drive_swing(row)
+        if not math.isfinite(swing) or row.get("bender") not in study.catalog.names:
+            continue
+        stage = study.stage(V_swing=swing)
+        b = study.catalog[row["bender"]]
+        o = evaluate_arrays(
+            stage,
+            float(row["A_r0_mm2"]) / F["mm2"],
+            float(row["d_mm"]) / F["mm"],
+            b.L_max,
+            b.F_b_max,
+            b.k_rb,
+            float(row["x0_mm"]) / F["mm"],
+        )
+        cols["V_drive_max_V"][i] = swing
+        cols["remnant_drive_V"][i] = abs(float(stage.remnant_voltage))
+        cols["q_null_drive_lpm"][i] = float(o["q_null"]) * F["lpm"]
+        cols["x_null_drive_um"][i] = float(o["x_null"]) * F["um"]
+    at = out.columns.get_loc("q_null_lpm") + 1 if "q_null_lpm" in out.columns else len(out.columns)
+    for j, c in enumerate(DRIVE_COLUMNS):
+        out.insert(at + j, c, cols[c])
+    return out
