@@ -102,26 +102,34 @@ class RobustStage:
         return pd.concat([out[rec], out[~rec]], ignore_index=True)
 
     def drive_yields(self, confirmed):
-        """``confirmed`` with ``yield_drive``: each design's yield through the samples of the
-        ranking, its null leakage checked with the remnant its own tests leave
-        (``remnant_drive_V`` of :func:`explorer.analysis.designs.drive_remnant.drive_columns`)
-        instead of the bound the ranking uses; NaN without a measured drive. The same as
-        ``yield`` when the null leakage is not checked."""
+        """``confirmed`` with ``yield`` and ``yield_drive`` after ``q_null_drive_lpm``: each
+        design's yield through the samples of the ranking, its null leakage checked with the
+        bound remnant the ranking uses (``yield``, as in ``ranked.csv``) and with the remnant its
+        own tests leave (``yield_drive``: ``remnant_drive_V`` of
+        :func:`explorer.analysis.designs.drive_remnant.drive_columns`; NaN without a measured
+        drive). The two agree when the null leakage is not checked."""
         if confirmed is None or not len(confirmed) or "remnant_drive_V" not in confirmed.columns:
             return confirmed
         study, tol = self.study, self.result.tolerances
         stage, benders = study.stage(), list(study.catalog)
         samples = draw_samples(tol, stage, benders)
         out = confirmed.copy()
-        ys = np.full(len(out), np.nan)
+        ys = {"yield": np.full(len(out), np.nan), "yield_drive": np.full(len(out), np.nan)}
         for i, rem in enumerate(out["remnant_drive_V"].to_numpy(dtype=float)):
-            if math.isfinite(rem) and out["bender"].iloc[i] in study.catalog.names:
-                st = dataclasses.replace(stage, remnant_voltage=rem)
-                row = out.iloc[[i]][["bender", "A_r0_mm2", "d_mm", "x0_mm"]]
-                rt = robust_table(st, benders, row, tol, fail_safe=study.fail_safe, samples=samples)
-                ys[i] = float(rt["yield"].iloc[0])
+            if out["bender"].iloc[i] not in study.catalog.names:
+                continue
+            row = out.iloc[[i]][["bender", "A_r0_mm2", "d_mm", "x0_mm"]]
+            for key, st in (
+                ("yield", stage),
+                ("yield_drive", dataclasses.replace(stage, remnant_voltage=rem)),
+            ):
+                if math.isfinite(st.remnant_voltage):
+                    rt = robust_table(st, benders, row, tol, fail_safe=study.fail_safe, samples=samples)
+                    ys[key][i] = float(rt["yield"].iloc[0])
+        out = out.drop(columns=[k for k in ys if k in out.columns])
         at = out.columns.get_loc("q_null_drive_lpm") + 1
-        out.insert(at, "yield_drive", ys)
+        for j, key in enumerate(ys):
+            out.insert(at + j, key, ys[key])
         return out
 
     def recommend(self, confirmed, requirements=()) -> dict:

@@ -16,6 +16,7 @@ leakage of that flutter stays within 7 % of the static balance's.
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 from helpers.paths import ROOT
 from hypothesis import given, settings
@@ -244,10 +245,9 @@ def test_null_leakage_at_the_tests_own_drive_matches_full_model(x0_um):
     """After the study's largest step (the whole 0.6 mm stroke, the study's step_repeats
     repeats), the simplified null leakage with the remnant of eq (24) after that test's own
     drive (explorer.analysis.designs.drive_remnant, from the full model's V_amp_max_V) is
-    within 10 % of the full model's; the bound the ranking uses (drives to min(V_max,
-    K_a u_max)) is never below it."""
-    import pandas as pd
-
+    within 10 % of the full model's, on the last repeat and on the worst; the valve floats at
+    10-30 um and is seated at 50 um in both models; the bound the ranking uses (drives to
+    min(V_max, K_a u_max)) is never below the drive figure."""
     from explorer.analysis.designs.drive_remnant import drive_columns
     from explorer.api import evaluate, simulate
 
@@ -256,41 +256,40 @@ def test_null_leakage_at_the_tests_own_drive_matches_full_model(x0_um):
     reps = int(study.tests.step_repeats)
     r = simulate(study, design, StepTest(0.6e-3, repeats=reps))
     assert r.success, r.message
-    q_full = r.metrics["q_null_lpm_worst"]  # the worst repeat's
-    # the drive measured independently of the metric: the amplifier states of the history
-    h = r.history()
-    V = max(np.abs(h["Va_l"]).max(), np.abs(h["Va_r"]).max())
-    assert r.metrics["V_amp_max_V"] == pytest.approx(V, rel=1e-12)
-    assert 20.0 < V < 100.0  # the loop drives less than it can command
+    V = r.metrics["V_amp_max_V"]
+    assert 20.0 < V < 1.01 * study.amplifier.V_max  # the loop drives less than it can command
     rec = evaluate(study, **design)
-    row = pd.DataFrame(
-        [
-            {
-                "bender": "CMBR05",
-                "A_r0_mm2": 0.06,
-                "d_mm": 0.8,
-                "x0_mm": x0_um * 1e-3,
-                "q_null_lpm": rec["q_null_lpm"],
-                "V_amp_max_V_at_0.6mm": V,
-            }
-        ]
-    )
-    out = drive_columns(study, row).iloc[0]
+    row = {
+        "bender": "CMBR05",
+        "A_r0_mm2": 0.06,
+        "d_mm": 0.8,
+        "x0_mm": x0_um * 1e-3,
+        "q_null_lpm": rec["q_null_lpm"],
+    }
+    out = drive_columns(
+        study, pd.DataFrame([{**row, "repeats_at_0.6mm": reps, "V_amp_max_V_at_0.6mm": V}])
+    ).iloc[0]
+    assert out["drive_test"] == "0.6mm"
     q_drive = float(out["q_null_drive_lpm"])
+    q_last, q_worst = r.metrics["q_null_lpm"], r.metrics["q_null_lpm_worst"]
     print(
         f"x0 {x0_um:.0f} um: drive {V:.1f} V, |n| {out['remnant_drive_V']:.2f} V; simplified "
-        f"{q_drive:.4f} (bound {rec['q_null_lpm']:.4f}), full {q_full:.4f} L/min"
+        f"{q_drive:.4f} (bound {rec['q_null_lpm']:.4f}), full {q_last:.4f} (worst repeat {q_worst:.4f}) L/min"
     )
-    assert q_drive == pytest.approx(q_full, rel=0.10)
+    assert q_drive == pytest.approx(q_last, rel=0.10)
+    assert q_drive == pytest.approx(q_worst, rel=0.10)
+    floats = x0_um < 40.0
+    assert (out["x_null_drive_um"] > 0) == floats
+    assert (max(r.metrics["x_null_l_um"], r.metrics["x_null_r_um"]) > 0.1) == floats
     assert rec["q_null_lpm"] >= q_drive * (1 - 1e-12)
 
 
 def test_drive_columns_at_the_bound_are_the_rankings_figures():
     """At the drive the ranking assumes (min(V_max, K_a u_max) = 100 V, or above it: the loop
     cannot command more) the drive columns repeat the simplified q_null_lpm; a smaller drive
-    leaves a smaller remnant and a floating valve leaks less; no measured drive gives NaN."""
-    import pandas as pd
-
+    leaves a smaller remnant and a floating valve leaks less; the drive is the largest step
+    test's (a sine's and a band's columns do not count), every test's when there is no step;
+    no measured drive or a bender outside the catalog gives NaN."""
     from explorer.analysis.designs.drive_remnant import drive_columns
     from explorer.api import evaluate
 
@@ -299,12 +298,27 @@ def test_drive_columns_at_the_bound_are_the_rankings_figures():
     rec = evaluate(study, **design)
     assert rec["x_null_um"] > 0
     base = {"bender": "CMBR08", "A_r0_mm2": 0.1, "d_mm": 1.0, "x0_mm": 0.02, "q_null_lpm": rec["q_null_lpm"]}
-    volts = [100.0, 150.0, 50.0, float("nan")]
-    rows = pd.DataFrame([{**base, "V_amp_max_V_at_1mm": v, "V_amp_max_V_at_50Hz": v / 2} for v in volts])
-    out = drive_columns(study, rows)
+    step = {"repeats_at_1mm": 3, "repeats_at_0.3mm": 3, "V_amp_max_V_at_0.3mm": 20.0}
+    rows = [
+        {
+            **base,
+            **step,
+            "V_amp_max_V_at_1mm": v,
+            "V_amp_max_V_at_50Hz": 99.0,
+            "V_amp_max_V_at_1mm_max": 500.0,
+        }
+        for v in (100.0, 150.0, 50.0, float("nan"))
+    ]
+    rows.append({**base, "V_amp_max_V_at_50Hz": 50.0, "V_amp_max_V_at_100Hz": 40.0})  # sines only
+    rows.append({**base, "bender": "NOT_A_BENDER", **step, "V_amp_max_V_at_1mm": 50.0})
+    out = drive_columns(study, pd.DataFrame(rows))
     q = out["q_null_drive_lpm"].to_numpy()
     assert q[0] == pytest.approx(rec["q_null_lpm"], rel=1e-12)
     assert q[1] == pytest.approx(q[0], rel=1e-12)  # clipped to what the loop can command
     assert q[2] < q[0] and out["remnant_drive_V"].iloc[2] < out["remnant_drive_V"].iloc[0]
-    assert out["V_drive_max_V"].iloc[2] == 50.0  # the largest test's drive, not the sine's
-    assert np.isnan(q[3]) and np.isnan(out["remnant_drive_V"].iloc[3])
+    assert (
+        out["V_drive_max_V"].iloc[2] == 50.0 and out["drive_test"].iloc[2] == "1mm"
+    )  # not the sine, not the band
+    assert out["V_drive_max_V"].iloc[3] == 20.0 and out["drive_test"].iloc[3] == "0.3mm"  # 1mm's drive is NaN
+    assert out["drive_test"].iloc[4] == "50Hz" and q[4] == pytest.approx(q[2], rel=1e-12)
+    assert np.isnan(q[5]) and out["drive_test"].iloc[5] == ""

@@ -4,6 +4,7 @@ distinct candidates, the recommendation, the paper's design as a reference with 
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 from helpers.design_core import design_core_samples
 from helpers.paths import PAPER
@@ -78,3 +79,41 @@ def test_the_papers_design_is_a_reference_with_its_own_yield(paper):
     assert r["yield"] == pytest.approx(np.mean(ok), abs=1.5 / s.n)  # one sample at a bisection tie
     assert 0 < np.mean(ok) < 1  # samples on both sides: the check can tell
     assert "Reference design paper" in rs.recommendation["text"]
+
+
+@pytest.mark.slow
+def test_drive_yields_repeat_the_rankings_yield_at_the_bound(paper):
+    """The confirmed table's yields through the ranking's samples: at the bound drive (100 V)
+    ``yield_drive`` is the ranked table's ``yield`` of the same design; a smaller drive leaves a
+    smaller remnant and never a lower yield; no measured drive gives NaN, a bender outside the
+    catalog NaN for both; the recommendation quotes the drive figures with the test named."""
+    import math
+
+    from explorer.analysis.designs.drive_remnant import drive_columns
+
+    study, sr, rs = paper
+    cand = rs.task_rows.iloc[:1]
+    design = {c: cand[c].iloc[0] for c in ("rank", "bender", "A_r0_mm2", "d_mm", "x0_mm", "q_null_lpm")}
+    rows = pd.DataFrame(
+        [{**design, "repeats_at_1mm": 3, "V_amp_max_V_at_1mm": v} for v in (100.0, 40.0, math.nan)]
+        + [{**design, "bender": "NOT_A_BENDER", "repeats_at_1mm": 3, "V_amp_max_V_at_1mm": 60.0}]
+    )
+    out = rs.drive_yields(drive_columns(study, rows))
+    y, yd = out["yield"].to_numpy(), out["yield_drive"].to_numpy()
+    ranked_yield = float(sr.ranked.loc[sr.ranked["rank"] == design["rank"], "yield"].iloc[0])
+    assert y[0] == pytest.approx(ranked_yield, abs=1e-12) and yd[0] == pytest.approx(ranked_yield, abs=1e-12)
+    assert yd[1] >= y[1] and out["remnant_drive_V"].iloc[1] < out["remnant_drive_V"].iloc[0]
+    assert np.isnan(yd[2]) and y[2] == pytest.approx(ranked_yield, abs=1e-12)
+    assert np.isnan(y[3]) and np.isnan(yd[3]) and out["drive_test"].iloc[3] == ""
+    best = {**cand.iloc[0].to_dict(), **out.iloc[1].to_dict()}
+    from explorer.analysis.robust.recommendation import recommend
+
+    rec = recommend(
+        pd.DataFrame([best]),
+        min_yield=rs.result.ranking.min_yield,
+        met=rs.result.ranking.met,
+        tol=rs.result.tolerances,
+    )
+    assert any(
+        "1mm test drives the amplifiers to 40.0 V" in t and "q_null_lpm_at_1mm" in t for t in rec["sentences"]
+    )

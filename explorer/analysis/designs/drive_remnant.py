@@ -9,9 +9,10 @@ which overstates the leakage of a floating valve whose tests drive less. On a 5 
 32 % above the full model.
 
 The full model measures each test's drive, ``V_amp_max_V`` (eq 21). Eq (24) after
-``[tests] step_repeats`` drives to the largest of a design's nominal tests gives the remnant
-those tests leave, ``remnant_drive_V``. The simplified null leakage with that remnant,
-``q_null_drive_lpm``, is the figure to compare with the full model's ``q_null_lpm_at_<test>``.
+``[tests] step_repeats`` drives to the largest of a design's nominal step tests (``drive_test``)
+gives the remnant those tests leave, ``remnant_drive_V``. The simplified null leakage with that
+remnant, ``q_null_drive_lpm``, is the figure to compare with the full model's
+``q_null_lpm_at_<drive_test>``.
 The comparison is tested in ``tests/physics/test_simplified_null_leakage.py``.
 
 Pure: a study and a confirmation table in, the table with :data:`DRIVE_COLUMNS` out.
@@ -28,39 +29,57 @@ from explorer.physics.constraints import evaluate_arrays
 
 __all__ = ["DRIVE_COLUMNS", "drive_swing", "drive_columns"]
 
-#: the columns :func:`drive_columns` adds: the largest drive of the design's nominal tests [V],
-#: the remnant |n| of eq (24) it leaves [V], and the simplified null leakage per valve [L/min]
-#: and opening [µm] with that remnant
-DRIVE_COLUMNS = ("V_drive_max_V", "remnant_drive_V", "q_null_drive_lpm", "x_null_drive_um")
+#: the columns :func:`drive_columns` adds: the step test whose drive counts and its largest
+#: amplifier voltage [V], the remnant |n| of eq (24) that drive leaves [V], and the simplified
+#: null leakage per valve [L/min] and opening [µm] with that remnant
+DRIVE_COLUMNS = ("drive_test", "V_drive_max_V", "remnant_drive_V", "q_null_drive_lpm", "x_null_drive_um")
 
 _PREFIX = "V_amp_max_V_at_"
+_STEP = "repeats_at_"  # a step test's column (a sine has none)
 
 
-def drive_swing(row) -> float:
-    """The largest amplifier voltage [V] over a confirmed row's nominal tests
-    (``V_amp_max_V_at_<test>``; band columns ``..._min``/``..._max`` are not nominal); NaN
-    when no test reports one."""
-    vals = [
-        float(v)
-        for k, v in row.items()
-        if isinstance(k, str) and k.startswith(_PREFIX) and not k.endswith(("_min", "_max"))
-    ]
-    vals = [v for v in vals if math.isfinite(v)]
-    return max(vals) if vals else math.nan
+def drive_swing(row) -> tuple[float, str]:
+    """(largest amplifier voltage [V], its test's label) over a confirmed row's nominal step
+    tests (``V_amp_max_V_at_<test>`` where ``repeats_at_<test>`` marks a step test; band columns
+    ``..._min``/``..._max`` are not nominal). The step tests, because the static balance holds
+    after a step's return to null, where the loop comes to rest; after a sine it may still hold
+    the spool off null (``docs/model.md``). With no step test, every test counts. (NaN, "")
+    when no test reports a drive."""
+    keys = [k for k in row.keys() if isinstance(k, str)]
+    steps = {k[len(_STEP) :] for k in keys if k.startswith(_STEP)}
+    found = {}
+    for k in keys:
+        if k.startswith(_PREFIX) and not k.endswith(("_min", "_max")):
+            label = k[len(_PREFIX) :]
+            try:
+                v = float(row[k])
+            except (TypeError, ValueError):
+                continue
+            if math.isfinite(v):
+                found[label] = v
+    use = {lab: v for lab, v in found.items() if lab in steps} or found
+    if not use:
+        return math.nan, ""
+    label = max(use, key=lambda lab: (use[lab], lab))
+    return use[label], label
 
 
 def drive_columns(study, confirmed):
     """``confirmed`` (one row per confirmed design: ``bender``, ``A_r0_mm2``, ``d_mm``,
-    ``x0_mm`` and the full model's ``V_amp_max_V_at_<test>``) with :data:`DRIVE_COLUMNS` added.
-    A row with no measured drive (every run failed) gets NaN."""
+    ``x0_mm`` and the full model's ``V_amp_max_V_at_<test>``) with :data:`DRIVE_COLUMNS` added
+    after ``q_null_lpm``: the drive of :func:`drive_swing`, so that ``q_null_drive_lpm`` compares
+    with the full model's ``q_null_lpm_at_<drive_test>``. A row with no measured drive (every
+    run failed) or a bender not in the study's catalog gets NaN and an empty ``drive_test``."""
     if confirmed is None or not len(confirmed):
         return confirmed
     out = confirmed.copy()
-    cols = {c: np.full(len(out), np.nan) for c in DRIVE_COLUMNS}
+    cols = {c: np.full(len(out), np.nan) for c in DRIVE_COLUMNS if c != "drive_test"}
+    cols["drive_test"] = np.full(len(out), "", dtype=object)
     for i, (_, row) in enumerate(out.iterrows()):
-        swing = drive_swing(row)
+        swing, label = drive_swing(row)
         if not math.isfinite(swing) or row.get("bender") not in study.catalog.names:
             continue
+        cols["drive_test"][i] = label
         stage = study.stage(V_swing=swing)
         b = study.catalog[row["bender"]]
         o = evaluate_arrays(

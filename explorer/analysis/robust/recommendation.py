@@ -108,9 +108,11 @@ def _design(row) -> dict:
         "yield_remnant_max",
         "remnant_V",
         "remnant_max_V",
+        "drive_test",
         "V_drive_max_V",
         "remnant_drive_V",
         "q_null_drive_lpm",
+        "x_null_drive_um",
         "yield_drive",
         "stroke_margin_p05_um",
         "force_margin_p05_N",
@@ -373,7 +375,7 @@ def recommend(
     if y0 is not None and ym is not None:
         s.append(
             f"That yield checks the null leakage after motion with a hysteresis remnant of "
-            f"{_f(best.get('remnant_V'), '.2g')} V (eq 24 after full 0-100 V drives, the Bouc-Wen "
+            f"{_f(best.get('remnant_V'), '.2g')} V (eq 24 after drives to the most the loop can command, the Bouc-Wen "
             f"coefficients the paper does not print at their defaults); over their [unknowns] ranges the "
             f"remnant reaches {_f(best.get('remnant_max_V'), '.2g')} V and the yield {_pct(ym)}, and with no "
             f"remnant it is {_pct(y0)}: read the yield as that band, and the full model's null leakage after "
@@ -399,12 +401,17 @@ def recommend(
     qd, vd = _num(best.get("q_null_drive_lpm")), _num(best.get("V_drive_max_V"))
     if qd is not None and vd is not None:
         yd = _num(best.get("yield_drive"))
+        test = best.get("drive_test") if isinstance(best.get("drive_test"), str) else ""
         s.append(
-            f"Its own tests drive the amplifiers to {vd:.3g} V, which leaves a remnant of "
-            f"{_f(best.get('remnant_drive_V'), '.2g')} V: with that remnant the simplified null leakage is "
-            f"{qd:.3g} L/min per valve"
+            f"Its {test + ' ' if test else ''}test drives the amplifiers to {_sig(vd)} V, which leaves a "
+            f"remnant of {_f(best.get('remnant_drive_V'), '.2g')} V: with that remnant the simplified null "
+            f"leakage is {_sig(qd)} L/min per valve"
             + (f" and the yield {_pct(yd)}" if yd is not None else "")
-            + " (q_null_drive_lpm, yield_drive: the figures to compare with the full model's)."
+            + (
+                f" (q_null_drive_lpm, to compare with the full model's q_null_lpm_at_{test}; yield_drive)."
+                if test
+                else " (q_null_drive_lpm, yield_drive)."
+            )
         )
     fm = _full_model_sentence(
         best,
