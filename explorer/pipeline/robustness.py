@@ -105,7 +105,8 @@ class RobustStage:
         """``confirmed`` with ``yield`` and ``yield_drive`` after ``q_null_drive_lpm``: each
         design's yield through the samples of the ranking, its null leakage checked with the
         bound remnant the ranking uses (``yield``, as in ``ranked.csv``) and with the remnant its
-        own tests leave (``yield_drive``: ``remnant_drive_V`` of
+        own tests leave plus its controller's standing offset at null (``yield_drive``:
+        ``remnant_drive_V`` + ``V_offset_null_V`` of
         :func:`explorer.analysis.designs.drive_remnant.drive_columns`; NaN without a measured
         drive). The two agree when the null leakage is not checked."""
         if confirmed is None or not len(confirmed) or "remnant_drive_V" not in confirmed.columns:
@@ -119,6 +120,8 @@ class RobustStage:
             if out["bender"].iloc[i] not in study.catalog.names:
                 continue
             row = out.iloc[[i]][["bender", "A_r0_mm2", "d_mm", "x0_mm"]]
+            if "V_offset_null_V" in out.columns:
+                rem = rem + float(out["V_offset_null_V"].iloc[i])
             for key, st in (
                 ("yield", stage),
                 ("yield_drive", dataclasses.replace(stage, remnant_voltage=rem)),

@@ -296,7 +296,9 @@ def confirmation_stage(
     lookup = robust.lookup(ranked) if robust is not None else ranked  # references: negative ranks
     best = optimum.result.optimum if optimum.result is not None else None
     confirmed = confirm(lookup, results, tasks, ctx.requirements, optimum=best, thresholds=thresholds)
-    confirmed = drive_columns(ctx.study, confirmed)  # the simplified null leakage at the tests' own drive
+    # the simplified null leakage at the tests' own drive, with each controller's offset at null
+    offsets = {t.rank: t.system.compensation_offset() * t.system.amplifier.K_a for t in tasks}
+    confirmed = drive_columns(ctx.study, confirmed, offsets)
     verdicts = confirm_verdicts(lookup, results, tasks, ctx.requirements, optimum=best)
     if robust is not None:
         confirmed = robust.drive_yields(confirmed)

@@ -322,3 +322,52 @@ def test_drive_columns_at_the_bound_are_the_rankings_figures():
     assert out["V_drive_max_V"].iloc[3] == 20.0 and out["drive_test"].iloc[3] == "0.3mm"  # 1mm's drive is NaN
     assert out["drive_test"].iloc[4] == "50Hz" and q[4] == pytest.approx(q[2], rel=1e-12)
     assert np.isnan(q[5]) and out["drive_test"].iloc[5] == ""
+
+
+def test_drive_figure_with_dead_band_compensation_is_an_upper_estimate():
+    """A controller with dead-band compensation holds a standing offset at null that pushes
+    the valve open as the remnant does; the drive figure adds it and stays at or above the full
+    model's null leakage after the step: an upper estimate, since the loop moves at null and
+    unwinds part of the remnant (here the full model keeps the valve seated while the balance
+    with the offset lifts it). The paper's design with a pid+dbc controller (the gains of one
+    tuning of the paper study)."""
+    from explorer.analysis.designs.drive_remnant import drive_columns
+    from explorer.analysis.designs.full_model import design_system
+    from explorer.api import evaluate
+
+    study = load_study(ROOT / "studies" / "paper.toml")
+    design = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08", "x0": "fail-safe"}
+    _, _, system = design_system(study, design)
+    system = system.with_(
+        controller__structure="pid+dbc",
+        controller__anti_windup="clamping",
+        controller__K_p=11056.3,
+        controller__K_I=611287.0,
+        controller__K_D=10.678,
+        controller__filter_coefficient=15794.9,
+    )
+    off = system.compensation_offset() * system.amplifier.K_a
+    assert 1.0 < off < 5.0  # g = 0.25 of a dead band of about 8 V
+    reps = int(study.tests.step_repeats)
+    r = simulate(system, StepTest(1e-3, repeats=reps))
+    assert r.success, r.message
+    rec = evaluate(study, **design)
+    row = {
+        "rank": 7,
+        "bender": "CMBR08",
+        "A_r0_mm2": 0.1,
+        "d_mm": 1.0,
+        "x0_mm": rec["x0_mm"],
+        "q_null_lpm": rec["q_null_lpm"],
+        "repeats_at_1mm": reps,
+        "V_amp_max_V_at_1mm": r.metrics["V_amp_max_V"],
+    }
+    with_off = drive_columns(study, pd.DataFrame([row]), {7: off}).iloc[0]
+    without = drive_columns(study, pd.DataFrame([row])).iloc[0]
+    assert with_off["V_offset_null_V"] == pytest.approx(off) and without["V_offset_null_V"] == 0.0
+    q_full = r.metrics["q_null_lpm_worst"]
+    print(
+        f"offset {off:.2f} V: with {with_off['q_null_drive_lpm']:.4f}, without {without['q_null_drive_lpm']:.4f}, full {q_full:.4f}"
+    )
+    assert with_off["q_null_drive_lpm"] >= q_full * (1 - 1e-3)
+    assert with_off["q_null_drive_lpm"] > without["q_null_drive_lpm"]

@@ -13,13 +13,17 @@ The full model measures each test's drive, ``V_amp_max_V`` (eq 21). Eq (24) afte
 gives the remnant those tests leave, ``remnant_drive_V``. The simplified null leakage with that
 remnant, ``q_null_drive_lpm``, is the figure to compare with the full model's
 ``q_null_lpm_at_<drive_test>``.
-The comparison is tested in ``tests/physics/test_simplified_null_leakage.py``.
+The comparison is tested in ``tests/physics/test_simplified_null_leakage.py``. A controller
+with dead-band compensation holds a standing offset at null that pushes the valve open too;
+the balance adds it (``V_offset_null_V``), and the figure is then an upper estimate, since the
+full model's loop moves at null and unwinds part of the remnant.
 
 Pure: a study and a confirmation table in, the table with :data:`DRIVE_COLUMNS` out.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -30,9 +34,17 @@ from explorer.physics.constraints import evaluate_arrays
 __all__ = ["DRIVE_COLUMNS", "drive_swing", "drive_columns"]
 
 #: the columns :func:`drive_columns` adds: the step test whose drive counts and its largest
-#: amplifier voltage [V], the remnant |n| of eq (24) that drive leaves [V], and the simplified
-#: null leakage per valve [L/min] and opening [µm] with that remnant
-DRIVE_COLUMNS = ("drive_test", "V_drive_max_V", "remnant_drive_V", "q_null_drive_lpm", "x_null_drive_um")
+#: amplifier voltage [V], the remnant |n| of eq (24) that drive leaves [V], the controller's
+#: standing offset at the bender at null [V] (dead-band compensation, else 0), and the
+#: simplified null leakage per valve [L/min] and opening [µm] with both
+DRIVE_COLUMNS = (
+    "drive_test",
+    "V_drive_max_V",
+    "remnant_drive_V",
+    "V_offset_null_V",
+    "q_null_drive_lpm",
+    "x_null_drive_um",
+)
 
 _PREFIX = "V_amp_max_V_at_"
 _STEP = "repeats_at_"  # a step test's column (a sine has none)
@@ -64,12 +76,19 @@ def drive_swing(row) -> tuple[float, str]:
     return use[label], label
 
 
-def drive_columns(study, confirmed):
+def drive_columns(study, confirmed, offsets=None):
     """``confirmed`` (one row per confirmed design: ``bender``, ``A_r0_mm2``, ``d_mm``,
     ``x0_mm`` and the full model's ``V_amp_max_V_at_<test>``) with :data:`DRIVE_COLUMNS` added
     after ``q_null_lpm``: the drive of :func:`drive_swing`, so that ``q_null_drive_lpm`` compares
     with the full model's ``q_null_lpm_at_<drive_test>``. A row with no measured drive (every
-    run failed) or a bender not in the study's catalog gets NaN and an empty ``drive_test``."""
+    run failed) or a bender not in the study's catalog gets NaN and an empty ``drive_test``.
+
+    ``offsets``: rank -> the standing offset [V at the bender] the design's controller holds at
+    null (dead-band compensation, K_a times
+    :meth:`explorer.physics.transient.system.TransientSystem.compensation_offset`; absent: 0).
+    The offset pushes the valve open as the remnant does (eq 23: K_dv (V_amp - n)), so the balance
+    takes |n| + offset. With compensation the full model's loop moves at null and leaks less than
+    that: the figure is then an upper estimate (``docs/model.md``)."""
     if confirmed is None or not len(confirmed):
         return confirmed
     out = confirmed.copy()
@@ -81,6 +100,9 @@ def drive_columns(study, confirmed):
             continue
         cols["drive_test"][i] = label
         stage = study.stage(V_swing=swing)
+        rem = abs(float(stage.remnant_voltage))
+        off = float((offsets or {}).get(row.get("rank"), 0.0))
+        stage = dataclasses.replace(stage, remnant_voltage=rem + off)
         b = study.catalog[row["bender"]]
         o = evaluate_arrays(
             stage,
@@ -92,7 +114,8 @@ def drive_columns(study, confirmed):
             float(row["x0_mm"]) / F["mm"],
         )
         cols["V_drive_max_V"][i] = swing
-        cols["remnant_drive_V"][i] = abs(float(stage.remnant_voltage))
+        cols["remnant_drive_V"][i] = rem
+        cols["V_offset_null_V"][i] = off
         cols["q_null_drive_lpm"][i] = float(o["q_null"]) * F["lpm"]
         cols["x_null_drive_um"][i] = float(o["x_null"]) * F["um"]
     at = out.columns.get_loc("q_null_lpm") + 1 if "q_null_lpm" in out.columns else len(out.columns)
