@@ -13,6 +13,7 @@ pilot chambers (20-55 um peak to peak) instead of resting at the static balance;
 leakage of that flutter stays within 7 % of the static balance's.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -371,3 +372,53 @@ def test_drive_figure_with_dead_band_compensation_is_an_upper_estimate():
     )
     assert with_off["q_null_drive_lpm"] >= q_full * (1 - 1e-3)
     assert with_off["q_null_drive_lpm"] > without["q_null_drive_lpm"]
+
+
+#: two floating designs of the paper study with the controllers one tuning gave them
+#: (bender, A_r0 mm², d mm, x0 mm, structure, K_p V/mm, K_I V/(mm s), K_D V s/mm, N 1/s)
+TUNED_FLOATING = {
+    "CMBR08 pid+ci+dbc": ("CMBR08", 0.0925, 0.71, 0.03375, "pid+ci+dbc", 15.523, 791.16, 0.016590, 27217.0),
+    "CMBR07 pid+dbc": ("CMBR07", 0.4, 0.5, 0.07035, "pid+dbc", 8.2024, 1322.55, 0.0080429, 19307.7),
+}
+
+
+@pytest.mark.parametrize("label", list(TUNED_FLOATING))
+def test_balance_with_the_full_models_bender_state_at_null_matches_it(label):
+    """The static balance of eqs (11), (14), (16)-(18) is right; what it cannot know is the
+    bender's state at null. Given the full model's own V_amp - n there (eq 23: the bender
+    force K_dv (V_amp - n); the mean over the last 5 ms of a 1 mm step test), it reproduces the
+    full model's null leakage of each valve within 3 %, for two designs that float at null
+    under a tuned controller with dead-band compensation. The loop leaves a remnant below eq
+    (24)'s estimate and holds the two amplifiers at different voltages, which is why the drive
+    figure with the offset is an upper estimate."""
+    from explorer.analysis.designs.full_model import design_system
+
+    bender, A, d, x0, structure, kp, ki, kd, N = TUNED_FLOATING[label]
+    study = load_study(ROOT / "studies" / "paper.toml")
+    design = {"A_r0": f"{A} mm^2", "d": f"{d} mm", "bender": bender, "x0": f"{x0} mm"}
+    _, _, system = design_system(study, design)
+    system = system.with_(
+        controller__structure=structure,
+        controller__anti_windup="clamping",
+        controller__K_p=kp * 1e3,
+        controller__K_I=ki * 1e3,
+        controller__K_D=kd * 1e3,
+        controller__filter_coefficient=N,
+    )
+    r = simulate(system, StepTest(1e-3, repeats=int(study.tests.step_repeats)))
+    assert r.success, r.message
+    h = r.history()
+    window = h["t"] >= h["t"][-1] - 5e-3
+    b = study.catalog[bender]
+    lifted = 0
+    for side in ("l", "r"):
+        v_eff = float(np.mean(h[f"Va_{side}"][window] - h[f"n_{side}"][window]))
+        stage = dataclasses.replace(study.stage(), remnant_voltage=v_eff)
+        o = evaluate_arrays(stage, A * 1e-6, d * 1e-3, b.L_max, b.F_b_max, b.k_rb, x0 * 1e-3)
+        q_full = r.metrics[f"q_null_{side}_lpm"]
+        lifted += r.metrics[f"x_null_{side}_um"] > 0.1
+        print(
+            f"{label} {side}: V_amp - n = {v_eff:.2f} V; balance {float(o['q_null']) * 6e4:.4f}, full {q_full:.4f} L/min"
+        )
+        assert float(o["q_null"]) * 6e4 == pytest.approx(q_full, rel=0.03)
+    assert lifted >= 1  # a floating case, not two seated valves
