@@ -117,3 +117,17 @@ def test_drive_yields_repeat_the_rankings_yield_at_the_bound(paper):
     assert any(
         "1mm test drives the amplifiers to 40.0 V" in t and "q_null_lpm_at_1mm" in t for t in rec["sentences"]
     )
+
+
+def test_drive_sentence_names_the_compensation_offset_when_there_is_one():
+    """With a controller offset at null the drive sentence says so and calls the figure an upper
+    estimate; without one it speaks of the remnant alone."""
+    from explorer.analysis.robust.recommendation import _drive_sentence
+
+    base = {"drive_test": "1mm", "V_drive_max_V": 76.7, "remnant_drive_V": 6.85, "q_null_drive_lpm": 0.0485}
+    with_off = _drive_sentence({**base, "V_offset_null_V": 2.11, "yield_drive": 0.29})
+    without = _drive_sentence({**base, "V_offset_null_V": 0.0, "yield_drive": 0.52})
+    assert "dead-band compensation holds 2.11 V" in with_off and "upper estimate" in with_off
+    assert "29.0%" in with_off and "q_null_lpm_at_1mm" in with_off
+    assert "compensation" not in without and "with that remnant" in without
+    assert _drive_sentence({"drive_test": "", "V_drive_max_V": float("nan")}) is None

@@ -111,6 +111,7 @@ def _design(row) -> dict:
         "drive_test",
         "V_drive_max_V",
         "remnant_drive_V",
+        "V_offset_null_V",
         "q_null_drive_lpm",
         "x_null_drive_um",
         "yield_drive",
@@ -189,6 +190,33 @@ _QUOTED = (
     "q_null_lpm",
     "phase_lag_deg",
 )
+
+
+def _drive_sentence(best) -> str | None:
+    """The sentence on the simplified null leakage at the design's own drive (the confirmed
+    table's drive columns), None without them."""
+    qd, vd = _num(best.get("q_null_drive_lpm")), _num(best.get("V_drive_max_V"))
+    if qd is None or vd is None:
+        return None
+    yd = _num(best.get("yield_drive"))
+    test = best.get("drive_test") if isinstance(best.get("drive_test"), str) else ""
+    off = _num(best.get("V_offset_null_V")) or 0.0
+    held = (
+        f"; its controller's dead-band compensation holds {_sig(off)} V at null on top of it, and with "
+        "both the simplified null leakage, an upper estimate (the loop moves at null), is "
+        if off > 0
+        else ": with that remnant the simplified null leakage is "
+    )
+    return (
+        f"Its {test + ' ' if test else ''}test drives the amplifiers to {_sig(vd)} V, which leaves a "
+        f"remnant of {_f(best.get('remnant_drive_V'), '.2g')} V{held}{_sig(qd)} L/min per valve"
+        + (f" and the yield {_pct(yd)}" if yd is not None else "")
+        + (
+            f" (q_null_drive_lpm, to compare with the full model's q_null_lpm_at_{test}; yield_drive)."
+            if test
+            else " (q_null_drive_lpm, yield_drive)."
+        )
+    )
 
 
 def _full_model_sentence(row, requirements, status) -> str | None:
@@ -395,24 +423,13 @@ def recommend(
         f"model puts its null leakage after motion, with the remnant above, at {_f(best['q_null_lpm'], '.3g')} "
         f"L/min per valve ({state}"
         + (f"; {_f(qn95, '.3g')} L/min at the 95th percentile of the tolerances" if qn95 is not None else "")
-        + "), a worst case: the full model's value after each of the study's tests is q_null_lpm_at_<test> "
-        "in the confirmed table."
+        + "), the worst case over the drive but not over the controller (dead-band compensation can lift "
+        "the valve further): the full model's value after each of the study's tests is "
+        "q_null_lpm_at_<test> in the confirmed table."
     )
-    qd, vd = _num(best.get("q_null_drive_lpm")), _num(best.get("V_drive_max_V"))
-    if qd is not None and vd is not None:
-        yd = _num(best.get("yield_drive"))
-        test = best.get("drive_test") if isinstance(best.get("drive_test"), str) else ""
-        s.append(
-            f"Its {test + ' ' if test else ''}test drives the amplifiers to {_sig(vd)} V, which leaves a "
-            f"remnant of {_f(best.get('remnant_drive_V'), '.2g')} V: with that remnant the simplified null "
-            f"leakage is {_sig(qd)} L/min per valve"
-            + (f" and the yield {_pct(yd)}" if yd is not None else "")
-            + (
-                f" (q_null_drive_lpm, to compare with the full model's q_null_lpm_at_{test}; yield_drive)."
-                if test
-                else " (q_null_drive_lpm, yield_drive)."
-            )
-        )
+    drive = _drive_sentence(best)
+    if drive:
+        s.append(drive)
     fm = _full_model_sentence(
         best,
         requirements,
