@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+from explorer.analysis.designs.drive_remnant import DRIVE_COLUMNS
 from explorer.analysis.robust.tolerances import PARAMETERS, TOL_CONSTRAINTS, Tolerances
 from explorer.core.columns import DESIGN_CORE_COLUMNS
 from explorer.physics.constraints import CONSTRAINT_MEANING
@@ -108,12 +109,7 @@ def _design(row) -> dict:
         "yield_remnant_max",
         "remnant_V",
         "remnant_max_V",
-        "drive_test",
-        "V_drive_max_V",
-        "remnant_drive_V",
-        "V_offset_null_V",
-        "q_null_drive_lpm",
-        "x_null_drive_um",
+        *DRIVE_COLUMNS,
         "yield_drive",
         "stroke_margin_p05_um",
         "force_margin_p05_N",
