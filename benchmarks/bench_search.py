@@ -2,9 +2,10 @@
 (an x0 axis per (A_r0, d, bender)).
 
 * ``explorer run studies/paper.toml`` from a fresh output directory, cold (nothing of the study
-  computed; numba's compiled code cached), ``--jobs 2``: its wall time, the search's rounds and
-  simulations (``search.json``) and the answer's status (``recommendation.json``). Target: at
-  most 120 s on 2 cores. ``--no-loop`` skips it; ``--with-small-hp`` adds the same for
+  computed; numba's compiled code cached), ``--jobs 2``: the loop's wall time (from the
+  console's first ``search:`` line to its last ``search round`` line, stamped here as they
+  arrive) and the whole run's, the search's rounds and simulations (``search.json``) and the
+  answer's status (``recommendation.json``). Target: at most 120 s on 2 cores. ``--no-loop`` skips it; ``--with-small-hp`` adds the same for
   ``studies/small_high_pressure.toml`` (6 mm, 350 bar; the everyday target: 30 s cold).
 
 * the package's sweep with ``[design_space] x0 = "free"``: every point of each (A_r0, d,
@@ -187,9 +188,20 @@ def paper_loop_figures(study: str = "studies/paper.toml") -> dict:
             "--jobs",
             "2",
         ]
+        # the console's stage lines, each stamped as it arrives: the loop runs from the first
+        # "search: ..." line to the last "search round ..." line (the rest of the run: the sweep
+        # before it; the optimiser, the datasheet and the report after it)
         t0 = time.perf_counter()
-        r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        stamps = []
+        with subprocess.Popen(
+            cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        ) as proc:
+            for line in proc.stdout:
+                stamps.append((time.perf_counter() - t0, line))
         wall = time.perf_counter() - t0
+        starts = [ts for ts, line in stamps if line.startswith("search: ")]
+        ends = [ts for ts, line in stamps if line.startswith("search round ")]
+        loop = ends[-1] - starts[0] if starts and ends else math.nan
         search = json.loads((out / "search.json").read_text()) if (out / "search.json").is_file() else {}
         rec = (
             json.loads((out / "recommendation.json").read_text())
@@ -198,7 +210,8 @@ def paper_loop_figures(study: str = "studies/paper.toml") -> dict:
         )
     return {
         "wall_s": wall,
-        "exit": r.returncode,
+        "loop_s": loop,
+        "exit": proc.returncode,
         "search": search,
         "status": rec.get("status"),
         "answer": rec.get("answer"),
@@ -210,8 +223,9 @@ def main():
         g = paper_loop_figures()
         s = g["search"]
         print(
-            f"paper study, closed loop, cold, --jobs 2: {g['wall_s']:.1f} s (target <= {LOOP_TARGET_S:.0f} s: "
-            f"{'meets' if g['wall_s'] <= LOOP_TARGET_S else 'misses'}), exit status {g['exit']}; "
+            f"paper study, closed loop, cold, --jobs 2: the loop {g['loop_s']:.1f} s (target <= "
+            f"{LOOP_TARGET_S:.0f} s: {'meets' if g['loop_s'] <= LOOP_TARGET_S else 'misses'}), the whole run "
+            f"{g['wall_s']:.1f} s ({'meets' if g['wall_s'] <= LOOP_TARGET_S else 'misses'}), exit status {g['exit']}; "
             f"{s.get('n_rounds')} rounds, {s.get('simulations')} simulations of a budget of {s.get('budget')}, "
             f"stop: {s.get('stop')}; status {g['status']!r}; load average {os.getloadavg()[0]:.1f}"
         )

@@ -135,9 +135,14 @@ def search_stage(ctx: RunContext, survey: Survey) -> tuple[Plan, object]:
     robust, ranked = survey.robust, survey.result.ranked
     spec = ctx.study.search
     done = Plan([], {})
+    refs = robust.reference_tasks(ctx.study, ctx.tests) if robust is not None else []
+    # the reference designs are tuned with the first round, in the same batch (their records
+    # are cached, so the tuning after the loop reads them): alone after the loop, one design
+    # kept one of two workers busy and the other idle
+    beside = {"first round": refs}
 
     def evaluate(rows):
-        return _evaluate_round(ctx, rows, done)
+        return _evaluate_round(ctx, rows, done, beside=beside.pop("first round", []))
 
     first = [int(r) for r in robust.task_rows["rank"]] if robust is not None else None
     n = ctx.tests.labels
@@ -162,20 +167,24 @@ def search_stage(ctx: RunContext, survey: Survey) -> tuple[Plan, object]:
     if robust is not None:  # the recommendation is made from every design the search confirmed
         confirmed = [int(r) for rd in result.rounds for r in rd.ranks]
         robust.result.candidates = ranked.set_index("rank").loc[confirmed].reset_index()
-        refs = robust.reference_tasks(ctx.study, ctx.tests)
         refs, tuned = _tune(ctx, refs)
         done.tasks += refs
         done.tuned.update(tuned)
     return done, result
 
 
-def _evaluate_round(ctx: RunContext, rows, done: Plan) -> list:
-    """One round of the search: the rows' designs tuned, tested and banded; one outcome each."""
+def _evaluate_round(ctx: RunContext, rows, done: Plan, beside=()) -> list:
+    """One round of the search: the rows' designs tuned, tested and banded; one outcome each.
+    ``beside``: tasks of other designs tuned in the same batch (cached for their own stage; not
+    part of the round)."""
     study = ctx.study
     ctx.say(f"search: {len(rows)} designs through the full model ...")
     tasks = build_tasks(study, rows, ctx.tests, len(rows))
     with ctx.timed("tuning_s"):
-        tasks, tuned = _tune(ctx, tasks)
+        both, tuned = _tune(ctx, tasks + list(beside))
+    ranks = {t.rank for t in tasks}
+    tasks = both[: len(tasks)]
+    tuned = {r: rec for r, rec in tuned.items() if r in ranks}
     kw = dict(backend=ctx.backend, jobs=ctx.jobs)
     with ctx.timed("simulations_s"):
         results = run_tasks(

@@ -21,7 +21,7 @@ TAU = 1e-3  # s
 BACKLASH = 0.02  # of the stroke
 
 
-def _runner(stroke):
+def _runner(stroke, tau=TAU):
     def run(jobs):
         out = {}
         for j in jobs:
@@ -31,7 +31,7 @@ def _runner(stroke):
             test = j.test
             t = np.linspace(0.0, test.times[-1], 40001)
             ref = np.interp(t, test.times, test.positions)
-            delayed = np.interp(t - TAU, test.times, test.positions)
+            delayed = np.interp(t - tau, test.times, test.positions)
             x = np.empty_like(t)
             y, b = 0.0, BACKLASH * stroke
             for i, c in enumerate(delayed):  # the play operator: backlash of half-width b
@@ -80,3 +80,28 @@ def test_hysteresis_is_taken_where_halving_the_rate_no_longer_matters(bench):
     assert any(f.startswith(f"hysteresis (slow sweep of {T:g} s") for f in figs), figs
     assert any(f.startswith("hysteresis at the fast sweep of 0.2 s") for f in figs), figs
     assert math.isfinite(s["hysteresis_halving_change_pct"])
+
+
+def test_slow_sweeps_run_with_the_first_round_and_only_those_the_rule_asks_for_count():
+    """The slower sweeps are one long simulation each: they go with the first round, slowest
+    first (not one after the other at the end), and the sheet takes only those the halving rule
+    asks for. With no delay the backlash's hysteresis does not depend on the rate: the first
+    halving (0.2 s -> 0.4 s) changes nothing, so the 0.4 s sweep counts, not the 1.6 s one that
+    also ran."""
+    study = load_study(ROOT / "studies" / "paper.toml")
+    system = design_system(study, {"A_r0": 1e-7, "d": 1e-3, "bender": "CMBR08", "x0": "fail-safe"})[2]
+    spec = with_spec(DatasheetSpec(), sweep_time_s=0.2, n_frequencies=3, refine=0)
+    inner = _runner(system.main_stage.max_stroke, tau=0.0)
+    calls = []
+
+    def run(jobs):
+        calls.append([j.label for j in jobs])
+        return inner(jobs)
+
+    ds = build_datasheet(system, spec, run, name="backlash, no delay")
+    slow = [j for j in calls[0] if j.startswith("flow|")]
+    assert slow == ["flow|1.6", "flow|0.8", "flow|0.4"] and calls[0][:3] == slow
+    assert all(not j.startswith("flow|") for c in calls[1:] for j in c)  # none run twice or later
+    s = ds.summary
+    assert s["hysteresis_converged"] and s["hysteresis_sweep_time_s"] == pytest.approx(0.4)
+    assert s["hysteresis_pct"] == pytest.approx(_figures(system, inner, 0.4)[0])

@@ -6,7 +6,7 @@ import json
 
 import pandas as pd
 import pytest
-from helpers.study_files import SMALL_GRID
+from helpers.study_files import SMALL_AUTO, SMALL_GRID
 
 import explorer
 from explorer.pipeline import run_pipeline
@@ -116,3 +116,41 @@ def test_a_rerun_reads_the_surrogate_fits_back_and_follows_the_same_path(tmp_pat
     again, rec2 = _run(tmp_path, "memo", "<= 10")
     assert [rd.ranks for rd in again.search.rounds] == [rd.ranks for rd in res.search.rounds]
     assert rec2["status"] == rec["status"] and rec2["design"] == rec["design"]
+
+
+def test_the_reference_designs_are_tuned_in_the_first_rounds_batch_and_once(tmp_path, monkeypatch):
+    """A reference design's controller is tuned beside the first round's designs, in the same
+    batch (alone after the loop it held one worker while the other idled), and not again after
+    the loop: its record is read back from the cache. It takes no part in the rounds."""
+    from explorer.pipeline import controllers, stages
+
+    batches, tuned_here = [], []
+    real_batch, real_one = stages.tune_tasks, controllers._tune_one
+
+    def batch(study, tasks, *a, **kw):
+        batches.append(sorted({t.rank for t in tasks}))
+        return real_batch(study, tasks, *a, **kw)
+
+    def one(system, *a, **kw):
+        tuned_here.append(system)
+        return real_one(system, *a, **kw)
+
+    monkeypatch.setattr(stages, "tune_tasks", batch)
+    monkeypatch.setattr(controllers, "_tune_one", one)
+    p = tmp_path / "refs.toml"
+    p.write_text(
+        SMALL_AUTO.replace('name = "small_auto"', 'name = "refs"')
+        + "[search]\nbudget = 80\nround_size = 2\n"
+        + '[[reference_designs]]\nname = "paper"\nA_r0 = "0.1 mm^2"\nd = "1 mm"\nbender = "CMBR08"\nx0 = "fail-safe"\n'
+    )
+    res = run_pipeline(
+        explorer.load_study(p), tmp_path / "refs", backend="serial", report=False, progress=False
+    )
+    ref = [r for r in res.tuned if r < 0]
+    rounds = [r for rd in res.search.rounds for r in rd.ranks]
+    assert ref and rounds and all(r not in rounds for r in ref)
+    first = [int(r) for r in res.search.rounds[0].ranks]
+    assert batches[0] == sorted(first + ref)  # tuned with the first round, in one batch
+    assert res.tuned[ref[0]]["mode"] == "auto" and res.tuned[ref[0]]["success"]
+    # every design tuned once: the rounds' designs, the references and the optimum (if any)
+    assert len(tuned_here) == len(set(rounds) | set(res.tuned))

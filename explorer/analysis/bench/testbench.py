@@ -363,7 +363,13 @@ def build_datasheet(
 ) -> Datasheet:
     """Run both rounds with ``runner`` and assemble the :class:`Datasheet`."""
     jobs = datasheet_jobs(system, spec)
-    records = dict(runner(jobs))
+    # the slower flow-curve sweeps the loop below may ask for go with the first round, slowest
+    # first: each is one long simulation (the 16 s sweep of the paper's design takes about 11 s
+    # of one core), so one after the other they were most of the sheet's wall time. Run
+    # together they share the pool with the short runs; the loop then takes only those the
+    # sequential rule asks for, so the sheet is the same (a sweep it does not ask for is cached)
+    slow = [slow_sweep_job(system, spec.sweep_time_s * 2.0**k) for k in range(SLOW_SWEEP_DOUBLINGS, 0, -1)]
+    records = dict(runner(slow + jobs))
     more = refinement_jobs(system, spec, jobs, records)
     if more:
         records.update(runner(more))
@@ -385,7 +391,8 @@ def build_datasheet(
         if len(sweeps) >= 2 and _sweep_change(sweeps[-2][1], sweeps[-1][1]) < SLOW_SWEEP_CHANGE:
             break
         job = slow_sweep_job(system, 2.0 * sweeps[-1][0])
-        records.update(runner([job]))
+        if job.label not in records:
+            records.update(runner([job]))
         jobs = jobs + [job]
     return assemble(system, spec, jobs, records, name=name, reference=reference)
 

@@ -31,14 +31,29 @@ _LPM = DISPLAY_FACTOR["lpm"]
 _BAR = DISPLAY_FACTOR["bar"]
 
 
+def _window(t, t0, t1, *, closed=True) -> slice:
+    """The samples of the sorted grid ``t`` with t0 <= t <= t1 (``closed``; else t0 <= t < t1)
+    as a slice: the same samples as the boolean mask, found by bisection instead of a pass
+    over the whole history (a step test's windows are a few hundred of its 12 000 samples)."""
+    return slice(
+        int(np.searchsorted(t, t0, "left")), int(np.searchsorted(t, t1, "right" if closed else "left"))
+    )
+
+
 def _mean_over(t, y, t0, t1):
-    sel = (t >= t0) & (t <= t1)
-    return float(np.mean(y[sel])) if sel.any() else math.nan
+    w = _window(t, t0, t1)
+    return float(np.mean(y[w])) if w.stop > w.start else math.nan
 
 
 def _ptp_over(t, y, t0, t1):
-    sel = (t >= t0) & (t <= t1)
-    return float(np.ptp(y[sel])) if sel.any() else math.nan
+    w = _window(t, t0, t1)
+    return float(np.ptp(y[w])) if w.stop > w.start else math.nan
+
+
+def _open_mean_over(t, x, t0, t1):
+    """Mean of the opening max(x, 0) over [t0, t1] (NaN if the window is empty)."""
+    w = _window(t, t0, t1)
+    return float(np.mean(np.maximum(x[w], 0.0))) if w.stop > w.start else math.nan
 
 
 def common_metrics(t, h) -> dict:
@@ -151,7 +166,7 @@ def _repeat_metrics(
     end of the zero phase at ``end``); see :func:`step_metrics`."""
     X = h["X"]
     out = {}
-    on = (t >= rise) & (t <= fall)
+    on = _window(t, rise, fall)
     sgn = 1.0 if s >= 0 else -1.0
     tt = t[on]
     xx = sgn * X[on]
@@ -168,7 +183,7 @@ def _repeat_metrics(
         out["settling_time_ms"] = float((tt[outside[-1] + 1] - rise) * _MS)
     hold = fall - rise
     hw = min(hunting_window, hold / 2)
-    hsel = (t >= fall - hw) & (t < fall)
+    hsel = _window(t, fall - hw, fall, closed=False)
     hunt, amp, freq = limit_cycle(
         t[hsel], X[hsel], threshold=hunting_threshold * sa, min_cycles=hunting_min_cycles
     )
@@ -179,15 +194,17 @@ def _repeat_metrics(
     avg = average_time if math.isnan(freq) else max(average_time, 2.0 / freq)
     avg = min(avg, hold / 2)
     w0, w1 = fall - avg, fall - 1e-12
-    out["steady_state_error_um"] = _mean_over(t, X - s, w0, w1) * _UM
-    win = (t >= w0) & (t <= w1)
-    out["hold_ripple_um"] = float((X[win].max() - X[win].min()) * _UM) if win.any() else math.nan
+    win = _window(t, w0, w1)
+    held = win.stop > win.start
+    Xw = X[win]
+    out["steady_state_error_um"] = float(np.mean(Xw - s)) * _UM if held else math.nan
+    out["hold_ripple_um"] = float((Xw.max() - Xw.min()) * _UM) if held else math.nan
     out["Q_setpoint_lpm"] = _mean_over(t, h["Q_main"], w0, w1) * _LPM
-    out["x_hold_l_um"] = _mean_over(t, np.maximum(h["x_l"], 0.0), w0, w1) * _UM
-    out["x_hold_r_um"] = _mean_over(t, np.maximum(h["x_r"], 0.0), w0, w1) * _UM
-    out["dp_hold_bar"] = _mean_over(t, h["p_l"] - h["p_r"], w0, w1) * _BAR
+    out["x_hold_l_um"] = _open_mean_over(t, h["x_l"], w0, w1) * _UM
+    out["x_hold_r_um"] = _open_mean_over(t, h["x_r"], w0, w1) * _UM
+    out["dp_hold_bar"] = float(np.mean(h["p_l"][win] - h["p_r"][win])) * _BAR if held else math.nan
     out.update(null_metrics(t, h, end - min(average_time, end - fall), end))
-    off = (t >= fall) & (t <= end)
+    off = _window(t, fall, end)
     down = np.nonzero(sgn * X[off] <= fall_fraction * sa)[0]
     out["fall_time_ms"] = float((t[off][down[0]] - fall) * _MS) if down.size else math.nan
     return out
@@ -211,8 +228,8 @@ def null_metrics(t, h, z0, z1) -> dict:
         "q_null_total_lpm": (ql + qr) * _LPM,
         "q_null_l_lpm": ql * _LPM,
         "q_null_r_lpm": qr * _LPM,
-        "x_null_l_um": _mean_over(t, np.maximum(h["x_l"], 0.0), z0, z1) * _UM,
-        "x_null_r_um": _mean_over(t, np.maximum(h["x_r"], 0.0), z0, z1) * _UM,
+        "x_null_l_um": _open_mean_over(t, h["x_l"], z0, z1) * _UM,
+        "x_null_r_um": _open_mean_over(t, h["x_r"], z0, z1) * _UM,
         "X_null_um": _mean_over(t, h["X"], z0, z1) * _UM,
         "X_null_ripple_um": _ptp_over(t, h["X"], z0, z1) * _UM,
     }

@@ -195,3 +195,35 @@ def test_sine_null_hold_metrics():
     assert m["amplitude_ratio_db"] == pytest.approx(20 * math.log10(0.5), abs=1e-4)
     assert m["q_null_lpm"] == pytest.approx(2e-6 * 6e4)
     assert m["q_null_total_lpm"] == pytest.approx(3e-6 * 6e4)
+
+
+def test_windows_by_bisection_are_the_masks_samples():
+    """The metrics take their windows of the sorted output grid by bisection: the same samples as
+    the mask t0 <= t <= t1 (or t < t1), so the same means to the last bit, on grids like the
+    runs' (uniform, and a sine's: whole periods then the hold) and on windows that fall on a
+    sample, between samples, outside the grid or are empty."""
+    from explorer.physics.transient.metrics import _mean_over, _ptp_over, _window
+
+    rng = np.random.default_rng(7)
+    grids = [
+        np.linspace(0.0, 0.12, 12001),
+        np.r_[np.linspace(0.0, 0.05, 5001), np.linspace(0.05, 0.07, 2001)[1:]],
+        np.sort(rng.uniform(0.0, 1.0, 500)),
+    ]
+    for t in grids:
+        y = rng.normal(size=(t.size, 20))[:, 3]  # a column of the history: a strided view, as in a run
+        edges = np.r_[t[rng.integers(0, t.size, 40)], rng.uniform(-0.1, 1.1 * t[-1], 40)]
+        for t0, t1 in zip(edges[:40], edges[40:]):
+            for a, b in ((t0, t1), (t1, t0), (t0, t0)):
+                mask = (t >= a) & (t <= b)
+                w = _window(t, a, b)
+                assert np.array_equal(np.flatnonzero(mask), np.arange(t.size)[w])
+                open_mask = (t >= a) & (t < b)
+                assert np.array_equal(
+                    np.flatnonzero(open_mask), np.arange(t.size)[_window(t, a, b, closed=False)]
+                )
+                if mask.any():
+                    assert _mean_over(t, y, a, b) == float(np.mean(y[mask]))
+                    assert _ptp_over(t, y, a, b) == float(np.ptp(y[mask]))
+                else:
+                    assert math.isnan(_mean_over(t, y, a, b)) and math.isnan(_ptp_over(t, y, a, b))
