@@ -16,8 +16,11 @@ Why a thread and not ``prctl(PR_SET_PDEATHSIG)``: Linux sends the death signal w
 *thread* that forked the worker exits, not the process; loky starts workers from whichever
 thread first submits work (here a pre-warming thread that ends at once) and from its manager
 thread, so the signal would kill healthy workers of a live run. The thread works on every
-POSIX system. Its limit: it needs the GIL, so a worker inside one long compiled call notices
-the death only when that call returns (a full-model simulation is milliseconds to seconds).
+POSIX system. It needs the GIL: the full model's compiled calls (the integrator
+:func:`explorer.physics.transient.solver.rodas4` and the auxiliary history of
+:mod:`explorer.physics.transient.system`) release it (numba's ``nogil``), so that a worker
+inside one of them still notices the death within :data:`POLL_S`; other compiled code holds
+it for the length of its call.
 """
 
 from __future__ import annotations

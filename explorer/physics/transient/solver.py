@@ -138,7 +138,7 @@ def _stage_solve(a, piv, J, b, nd, gh):
         b[i] = gh * s
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # no GIL held: a worker's parent watch runs during a long call
 def rodas4(
     y0,
     t0,

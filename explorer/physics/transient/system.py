@@ -496,7 +496,7 @@ def system_from_study(study, *, A_r0, d, bender, x0, x_max) -> TransientSystem:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # as rodas4: no GIL held (explorer.core.workers)
 def _aux_history(t, Y, prm, dem):
     out = np.empty((t.size, M.NAUX))
     dydt = np.empty(Y.shape[1])
