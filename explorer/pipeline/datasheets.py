@@ -132,7 +132,12 @@ def write_design_datasheet(
         rank=rank,
         stats=stats,
     )
-    ds = build_datasheet(system, settings.spec, runner, name=name, reference=settings.reference)
+    # the slower sweeps ahead only on a pool: serially they would cost their runs and save nothing
+    backend = backend or ex.backend
+    parallel = backend != "serial" and (jobs or ex.jobs) > 1
+    ds = build_datasheet(
+        system, settings.spec, runner, name=name, reference=settings.reference, sweeps_ahead=parallel
+    )
     ds.summary["tasks"] = stats.get("tasks", 0)
     ds.summary["computed"] = stats.get("computed", 0)
     if controller is not None:

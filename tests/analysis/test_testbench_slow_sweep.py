@@ -82,26 +82,37 @@ def test_hysteresis_is_taken_where_halving_the_rate_no_longer_matters(bench):
     assert math.isfinite(s["hysteresis_halving_change_pct"])
 
 
-def test_slow_sweeps_run_with_the_first_round_and_only_those_the_rule_asks_for_count():
-    """The slower sweeps are one long simulation each: they go with the first round, slowest
-    first (not one after the other at the end), and the sheet takes only those the halving rule
-    asks for. With no delay the backlash's hysteresis does not depend on the rate: the first
-    halving (0.2 s -> 0.4 s) changes nothing, so the 0.4 s sweep counts, not the 1.6 s one that
-    also ran."""
+def test_slow_sweeps_ahead_change_nothing_and_unasked_ones_run_only_when_ahead():
+    """On a pool the slower sweeps go with the first round (``sweeps_ahead``), slowest first,
+    since each is one long simulation; the sheet takes only those the halving rule asks for.
+    With no delay the backlash's hysteresis does not depend on the rate: the first halving
+    (0.2 s -> 0.4 s) changes nothing, so the 0.4 s sweep counts, not the 1.6 s one that also
+    ran ahead. Without ``sweeps_ahead`` (serially) each slower sweep runs once the rule asks for
+    it, and the 0.8 s and 1.6 s sweeps never run. Both give the same sheet."""
+    import json
+
     study = load_study(ROOT / "studies" / "paper.toml")
     system = design_system(study, {"A_r0": 1e-7, "d": 1e-3, "bender": "CMBR08", "x0": "fail-safe"})[2]
     spec = with_spec(DatasheetSpec(), sweep_time_s=0.2, n_frequencies=3, refine=0)
     inner = _runner(system.main_stage.max_stroke, tau=0.0)
-    calls = []
+    sheets, calls = {}, {}
+    for ahead in (True, False):
+        calls[ahead] = []
 
-    def run(jobs):
-        calls.append([j.label for j in jobs])
-        return inner(jobs)
+        def run(jobs, log=calls[ahead]):
+            log.append([j.label for j in jobs])
+            return inner(jobs)
 
-    ds = build_datasheet(system, spec, run, name="backlash, no delay")
-    slow = [j for j in calls[0] if j.startswith("flow|")]
-    assert slow == ["flow|1.6", "flow|0.8", "flow|0.4"] and calls[0][:3] == slow
-    assert all(not j.startswith("flow|") for c in calls[1:] for j in c)  # none run twice or later
-    s = ds.summary
-    assert s["hysteresis_converged"] and s["hysteresis_sweep_time_s"] == pytest.approx(0.4)
-    assert s["hysteresis_pct"] == pytest.approx(_figures(system, inner, 0.4)[0])
+        sheets[ahead] = build_datasheet(system, spec, run, name="backlash, no delay", sweeps_ahead=ahead)
+    first, *later = calls[True]
+    slow = [j for j in first if j.startswith("flow|")]
+    assert slow == ["flow|1.6", "flow|0.8", "flow|0.4"] and first[:3] == slow
+    assert all(not j.startswith("flow|") for c in later for j in c)  # none run twice or later
+    run_one_by_one = [j for c in calls[False] for j in c if j.startswith("flow|")]
+    assert run_one_by_one == ["flow|0.4"]
+    for ds in sheets.values():
+        s = ds.summary
+        assert s["hysteresis_converged"] and s["hysteresis_sweep_time_s"] == pytest.approx(0.4)
+        assert s["hysteresis_pct"] == pytest.approx(_figures(system, inner, 0.4)[0])
+    assert json.dumps(sheets[True].summary, default=str) == json.dumps(sheets[False].summary, default=str)
+    assert sheets[True].n_simulations == sheets[False].n_simulations

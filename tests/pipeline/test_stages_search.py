@@ -154,3 +154,8 @@ def test_the_reference_designs_are_tuned_in_the_first_rounds_batch_and_once(tmp_
     assert res.tuned[ref[0]]["mode"] == "auto" and res.tuned[ref[0]]["success"]
     # every design tuned once: the rounds' designs, the references and the optimum (if any)
     assert len(tuned_here) == len(set(rounds) | set(res.tuned))
+    # the budget counts the rounds' designs alone: each its tests, band and own tuning
+    assert sorted(res.search.outcomes) == sorted(rounds)
+    assert res.search.simulations == sum(o.simulations for o in res.search.outcomes.values())
+    spent = {r: res.tuned[r]["n_simulations"] for r in rounds}
+    assert all(res.search.outcomes[r].simulations > spent[r] for r in rounds)

@@ -360,16 +360,25 @@ def build_datasheet(
     *,
     name: str = "",
     reference: dict | None = REFERENCE_MOOG_SERIES_30,
+    sweeps_ahead: bool = False,
 ) -> Datasheet:
-    """Run both rounds with ``runner`` and assemble the :class:`Datasheet`."""
+    """Run both rounds with ``runner`` and assemble the :class:`Datasheet`.
+
+    ``sweeps_ahead`` (for a runner that runs its jobs in parallel): the slower flow-curve sweeps
+    the halving rule may ask for go with the first round, slowest first. Each is one long
+    simulation (the 16 s sweep of the paper's design takes about 11 s of one core), so one
+    after the other, after everything else, they were most of the sheet's wall time on a
+    pool. The rule then takes only those it asks for, so the sheet is the same; the sweeps it
+    does not ask for were run for nothing (cached; the pipeline's ``tasks`` count them, the
+    sheet's ``n_simulations`` does not). Off (the default), each slower sweep runs only once
+    the rule asks for it."""
     jobs = datasheet_jobs(system, spec)
-    # the slower flow-curve sweeps the loop below may ask for go with the first round, slowest
-    # first: each is one long simulation (the 16 s sweep of the paper's design takes about 11 s
-    # of one core), so one after the other they were most of the sheet's wall time. Run
-    # together they share the pool with the short runs; the loop then takes only those the
-    # sequential rule asks for, so the sheet is the same (a sweep it does not ask for is cached)
-    slow = [slow_sweep_job(system, spec.sweep_time_s * 2.0**k) for k in range(SLOW_SWEEP_DOUBLINGS, 0, -1)]
-    records = dict(runner(slow + jobs))
+    ahead = (
+        [slow_sweep_job(system, spec.sweep_time_s * 2.0**k) for k in range(SLOW_SWEEP_DOUBLINGS, 0, -1)]
+        if sweeps_ahead
+        else []
+    )
+    records = dict(runner(ahead + jobs))
     more = refinement_jobs(system, spec, jobs, records)
     if more:
         records.update(runner(more))
@@ -382,8 +391,8 @@ def build_datasheet(
             break
         records.update(runner(more))
         jobs = jobs + more
-    # slower flow-curve sweeps, one at a time, until halving the rate changes hysteresis and
-    # threshold by less than SLOW_SWEEP_CHANGE (or SLOW_SWEEP_DOUBLINGS are spent)
+    # slower flow-curve sweeps (run ahead, or one at a time here), until halving the rate changes
+    # hysteresis and threshold by less than SLOW_SWEEP_CHANGE (or SLOW_SWEEP_DOUBLINGS are spent)
     for _ in range(SLOW_SWEEP_DOUBLINGS):
         sweeps = _sweeps(system, jobs, records)
         if not sweeps or sweeps[-1][1] is None:

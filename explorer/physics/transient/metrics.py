@@ -34,7 +34,10 @@ _BAR = DISPLAY_FACTOR["bar"]
 def _window(t, t0, t1, *, closed=True) -> slice:
     """The samples of the sorted grid ``t`` with t0 <= t <= t1 (``closed``; else t0 <= t < t1)
     as a slice: the same samples as the boolean mask, found by bisection instead of a pass
-    over the whole history (a step test's windows are a few hundred of its 12 000 samples)."""
+    over the whole history (a step test's windows are a few hundred of its 12 000 samples).
+    Empty when t1 < t0 or either is NaN, as the mask is."""
+    if not t0 <= t1:
+        return slice(0, 0)
     return slice(
         int(np.searchsorted(t, t0, "left")), int(np.searchsorted(t, t1, "right" if closed else "left"))
     )

@@ -214,7 +214,7 @@ def test_windows_by_bisection_are_the_masks_samples():
         y = rng.normal(size=(t.size, 20))[:, 3]  # a column of the history: a strided view, as in a run
         edges = np.r_[t[rng.integers(0, t.size, 40)], rng.uniform(-0.1, 1.1 * t[-1], 40)]
         for t0, t1 in zip(edges[:40], edges[40:]):
-            for a, b in ((t0, t1), (t1, t0), (t0, t0)):
+            for a, b in ((t0, t1), (t1, t0), (t0, t0), (t0, math.nan), (math.nan, t1)):
                 mask = (t >= a) & (t <= b)
                 w = _window(t, a, b)
                 assert np.array_equal(np.flatnonzero(mask), np.arange(t.size)[w])
