@@ -382,15 +382,8 @@ TUNED_FLOATING = {
 }
 
 
-@pytest.mark.parametrize("label", list(TUNED_FLOATING))
-def test_balance_with_the_full_models_bender_state_at_null_matches_it(label):
-    """The static balance of eqs (11), (14), (16)-(18) is right; what it cannot know is the
-    bender's state at null. Given the full model's own V_amp - n there (eq 23: the bender
-    force K_dv (V_amp - n); the mean over the last 5 ms of a 1 mm step test), it reproduces the
-    full model's null leakage of each valve within 3 %, for two designs that float at null
-    under a tuned controller with dead-band compensation. The loop leaves a remnant below eq
-    (24)'s estimate and holds the two amplifiers at different voltages, which is why the drive
-    figure with the offset is an upper estimate."""
+def _tuned_floating(label):
+    """(paper study, full-model system) of a :data:`TUNED_FLOATING` design with its controller."""
     from explorer.analysis.designs.full_model import design_system
 
     bender, A, d, x0, structure, kp, ki, kd, N = TUNED_FLOATING[label]
@@ -405,6 +398,20 @@ def test_balance_with_the_full_models_bender_state_at_null_matches_it(label):
         controller__K_D=kd * 1e3,
         controller__filter_coefficient=N,
     )
+    return study, system
+
+
+@pytest.mark.parametrize("label", list(TUNED_FLOATING))
+def test_balance_with_the_full_models_bender_state_at_null_matches_it(label):
+    """The static balance of eqs (11), (14), (16)-(18) is right; what it cannot know is the
+    bender's state at null. Given the full model's own V_amp - n there (eq 23: the bender
+    force K_dv (V_amp - n); the mean over the last 5 ms of a 1 mm step test), it reproduces the
+    full model's null leakage of each valve within 3 %, for two designs that float at null
+    under a tuned controller with dead-band compensation. The loop leaves a remnant below eq
+    (24)'s estimate and holds the two amplifiers at different voltages, which is why the drive
+    figure with the offset is an upper estimate."""
+    bender, A, d, x0, structure = TUNED_FLOATING[label][:5]
+    study, system = _tuned_floating(label)
     r = simulate(system, StepTest(1e-3, repeats=int(study.tests.step_repeats)))
     assert r.success, r.message
     h = r.history()
@@ -422,3 +429,63 @@ def test_balance_with_the_full_models_bender_state_at_null_matches_it(label):
         )
         assert float(o["q_null"]) * 6e4 == pytest.approx(q_full, rel=0.03)
     assert lifted >= 1  # a floating case, not two seated valves
+
+
+def _bouc_wen_along(path, alpha_dv, beta, delta, n=0.0, steps=400):
+    """n [V] of eq (24) integrated in V_amp (rate-independent) along the piecewise-linear
+    voltage path ``path`` [V], from ``n``: an independent computation, explicit steps."""
+    for a, b in zip(path[:-1], path[1:]):
+        dv = (b - a) / steps
+        for _ in range(steps):
+            n += alpha_dv * dv - beta * abs(dv) * n - delta * dv * abs(n)
+    return n
+
+
+def _turning_points(v, band):
+    """``v``'s first sample, each extreme where it reverses by more than ``band``, its last."""
+    pts, trend, ext = [float(v[0])], 0, float(v[0])
+    for x in map(float, v[1:]):
+        if trend == 0:
+            if abs(x - pts[0]) > band:
+                trend, ext = (1 if x > pts[0] else -1), x
+        elif (x - ext) * trend > 0:  # further the same way
+            ext = x
+        elif abs(x - ext) > band:  # a reversal
+            pts.append(ext)
+            trend, ext = -trend, x
+    return pts + [ext, float(v[-1])]
+
+
+@pytest.mark.parametrize("label", list(TUNED_FLOATING))
+def test_the_remnant_at_null_is_eq24_along_the_loops_own_voltage_path(label):
+    """Why the drive figure of a compensated design is an estimate and cannot be made exact from
+    summary figures: the full model's hysteresis state at null is eq (24) along the voltage path
+    its loop drove each amplifier through. Integrated independently along that path's turning
+    points (reversals of more than 0.5 V), eq (24) gives each bender's n at the end within
+    0.05 V of the full model's (under 1 % of it). Along a path made of each amplifier's largest and
+    smallest voltage alone, repeated, it misses by 0.9-1.5 V on the pid+ci+dbc design, whose
+    loop holds the set point through minor loops that count, and by under 0.1 V on the pid+dbc
+    one: which summary figures would do depends on the loop, and only the full model knows its
+    path."""
+    bender, A, d, x0, structure = TUNED_FLOATING[label][:5]
+    study, system = _tuned_floating(label)
+    reps = int(study.tests.step_repeats)
+    r = simulate(system, StepTest(1e-3, repeats=reps))
+    assert r.success, r.message
+    h = r.history()
+    pl = system.pilot
+    coef = (pl.bw_alpha * pl.bw_dv, pl.bw_beta, pl.bw_delta)
+    misses = []
+    for side in ("l", "r"):
+        Va, n = h[f"Va_{side}"], h[f"n_{side}"]
+        assert abs(Va[0]) > 0.5  # compensated: the amplifiers start at the offset, not at 0 V
+        # the virgin rise 0 -> Va(0) that the initial state assumes, then the path itself
+        along = _bouc_wen_along([0.0, *_turning_points(Va, 0.5)], *coef)
+        assert _bouc_wen_along([0.0, float(Va[0])], *coef) == pytest.approx(n[0], abs=1e-3)
+        print(f"{label} {side}: eq (24) along the path {along:.3f} V, full model {n[-1]:.3f} V")
+        assert along == pytest.approx(n[-1], abs=0.05)
+        extremes = [0.0, float(Va[0])] + [float(Va.max()), float(Va.min())] * reps + [float(Va[-1])]
+        misses.append(abs(_bouc_wen_along(extremes, *coef) - n[-1]))
+    print(label, "extremes-only path misses n at null by", [f"{m:.3f} V" for m in misses])
+    if structure == "pid+ci+dbc":  # its loop holds the set point through minor loops that count
+        assert max(misses) > 0.5, misses
