@@ -120,12 +120,13 @@ def write_design_datasheet(
     ex = study.execution
     cache = Cache(Path(cache_dir) if cache_dir is not None else Path(out_dir))
     stats: dict = {}
+    backend, jobs = backend or ex.backend, jobs or ex.jobs
     # min_parallel 0: a datasheet's second round (the refinement points, a few dozen) reuses the
     # pool the first round started, so it goes parallel too
     runner = pipeline_runner(
         cache,
-        backend=backend or ex.backend,
-        jobs=jobs or ex.jobs,
+        backend=backend,
+        jobs=jobs,
         scheduler=scheduler,
         progress=progress,
         min_parallel=0,
@@ -133,10 +134,9 @@ def write_design_datasheet(
         stats=stats,
     )
     # the slower sweeps ahead only on a pool: serially they would cost their runs and save nothing
-    backend = backend or ex.backend
-    parallel = backend != "serial" and (jobs or ex.jobs) > 1
+    ahead = backend != "serial" and jobs > 1
     ds = build_datasheet(
-        system, settings.spec, runner, name=name, reference=settings.reference, sweeps_ahead=parallel
+        system, settings.spec, runner, name=name, reference=settings.reference, sweeps_ahead=ahead
     )
     ds.summary["tasks"] = stats.get("tasks", 0)
     ds.summary["computed"] = stats.get("computed", 0)

@@ -139,10 +139,12 @@ def search_stage(ctx: RunContext, survey: Survey) -> tuple[Plan, object]:
     # the reference designs are tuned with the first round, in the same batch (their records
     # are cached, so the tuning after the loop reads them): alone after the loop, one design
     # kept one of two workers busy and the other idle
-    beside = {"first round": refs}
+    beside = refs
 
     def evaluate(rows):
-        return _evaluate_round(ctx, rows, done, beside=beside.pop("first round", []))
+        nonlocal beside
+        extra, beside = beside, []
+        return _evaluate_round(ctx, rows, done, beside=extra)
 
     first = [int(r) for r in robust.task_rows["rank"]] if robust is not None else None
     n = ctx.tests.labels

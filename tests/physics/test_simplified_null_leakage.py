@@ -14,6 +14,7 @@ leakage of that flutter stays within 7 % of the static balance's.
 """
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -382,8 +383,11 @@ TUNED_FLOATING = {
 }
 
 
-def _tuned_floating(label):
-    """(paper study, full-model system) of a :data:`TUNED_FLOATING` design with its controller."""
+@functools.cache
+def _tuned_floating_run(label):
+    """(paper study, full-model system, result) of a :data:`TUNED_FLOATING` design with its
+    controller through a 1 mm step test with the study's repeats: run once for the tests that
+    read it."""
     from explorer.analysis.designs.full_model import design_system
 
     bender, A, d, x0, structure, kp, ki, kd, N = TUNED_FLOATING[label]
@@ -398,7 +402,9 @@ def _tuned_floating(label):
         controller__K_D=kd * 1e3,
         controller__filter_coefficient=N,
     )
-    return study, system
+    r = simulate(system, StepTest(1e-3, repeats=int(study.tests.step_repeats)))
+    assert r.success, r.message
+    return study, system, r
 
 
 @pytest.mark.parametrize("label", list(TUNED_FLOATING))
@@ -410,10 +416,8 @@ def test_balance_with_the_full_models_bender_state_at_null_matches_it(label):
     under a tuned controller with dead-band compensation. The loop leaves a remnant below eq
     (24)'s estimate and holds the two amplifiers at different voltages, which is why the drive
     figure with the offset is an upper estimate."""
-    bender, A, d, x0, structure = TUNED_FLOATING[label][:5]
-    study, system = _tuned_floating(label)
-    r = simulate(system, StepTest(1e-3, repeats=int(study.tests.step_repeats)))
-    assert r.success, r.message
+    bender, A, d, x0 = TUNED_FLOATING[label][:4]
+    study, _system, r = _tuned_floating_run(label)
     h = r.history()
     window = h["t"] >= h["t"][-1] - 5e-3
     b = study.catalog[bender]
@@ -467,11 +471,9 @@ def test_the_remnant_at_null_is_eq24_along_the_loops_own_voltage_path(label):
     loop holds the set point through minor loops that count, and by under 0.1 V on the pid+dbc
     one: which summary figures would do depends on the loop, and only the full model knows its
     path."""
-    bender, A, d, x0, structure = TUNED_FLOATING[label][:5]
-    study, system = _tuned_floating(label)
+    structure = TUNED_FLOATING[label][4]
+    study, system, r = _tuned_floating_run(label)
     reps = int(study.tests.step_repeats)
-    r = simulate(system, StepTest(1e-3, repeats=reps))
-    assert r.success, r.message
     h = r.history()
     pl = system.pilot
     coef = (pl.bw_alpha * pl.bw_dv, pl.bw_beta, pl.bw_delta)

@@ -43,20 +43,14 @@ def _window(t, t0, t1, *, closed=True) -> slice:
     )
 
 
-def _mean_over(t, y, t0, t1):
-    w = _window(t, t0, t1)
-    return float(np.mean(y[w])) if w.stop > w.start else math.nan
+def _mean(a) -> float:
+    """Mean of the samples ``a`` of a window (NaN if it is empty)."""
+    return float(np.mean(a)) if a.size else math.nan
 
 
-def _ptp_over(t, y, t0, t1):
-    w = _window(t, t0, t1)
-    return float(np.ptp(y[w])) if w.stop > w.start else math.nan
-
-
-def _open_mean_over(t, x, t0, t1):
-    """Mean of the opening max(x, 0) over [t0, t1] (NaN if the window is empty)."""
-    w = _window(t, t0, t1)
-    return float(np.mean(np.maximum(x[w], 0.0))) if w.stop > w.start else math.nan
+def _ptp(a) -> float:
+    """Peak-to-peak of the samples ``a`` of a window (NaN if it is empty)."""
+    return float(np.ptp(a)) if a.size else math.nan
 
 
 def common_metrics(t, h) -> dict:
@@ -198,14 +192,13 @@ def _repeat_metrics(
     avg = min(avg, hold / 2)
     w0, w1 = fall - avg, fall - 1e-12
     win = _window(t, w0, w1)
-    held = win.stop > win.start
     Xw = X[win]
-    out["steady_state_error_um"] = float(np.mean(Xw - s)) * _UM if held else math.nan
-    out["hold_ripple_um"] = float((Xw.max() - Xw.min()) * _UM) if held else math.nan
-    out["Q_setpoint_lpm"] = _mean_over(t, h["Q_main"], w0, w1) * _LPM
-    out["x_hold_l_um"] = _open_mean_over(t, h["x_l"], w0, w1) * _UM
-    out["x_hold_r_um"] = _open_mean_over(t, h["x_r"], w0, w1) * _UM
-    out["dp_hold_bar"] = float(np.mean(h["p_l"][win] - h["p_r"][win])) * _BAR if held else math.nan
+    out["steady_state_error_um"] = _mean(Xw - s) * _UM
+    out["hold_ripple_um"] = float((Xw.max() - Xw.min()) * _UM) if Xw.size else math.nan
+    out["Q_setpoint_lpm"] = _mean(h["Q_main"][win]) * _LPM
+    out["x_hold_l_um"] = _mean(np.maximum(h["x_l"][win], 0.0)) * _UM
+    out["x_hold_r_um"] = _mean(np.maximum(h["x_r"][win], 0.0)) * _UM
+    out["dp_hold_bar"] = _mean(h["p_l"][win] - h["p_r"][win]) * _BAR
     out.update(null_metrics(t, h, end - min(average_time, end - fall), end))
     off = _window(t, fall, end)
     down = np.nonzero(sgn * X[off] <= fall_fraction * sa)[0]
@@ -224,17 +217,18 @@ def null_metrics(t, h, z0, z1) -> dict:
     (large when the loop has not come to rest at null: the leakage is then that of a moving
     valve, not of the null).
     """
-    ql = _mean_over(t, h["qv_l"], z0, z1)
-    qr = _mean_over(t, h["qv_r"], z0, z1)
+    w = _window(t, z0, z1)
+    ql = _mean(h["qv_l"][w])
+    qr = _mean(h["qv_r"][w])
     return {
         "q_null_lpm": max(ql, qr) * _LPM,
         "q_null_total_lpm": (ql + qr) * _LPM,
         "q_null_l_lpm": ql * _LPM,
         "q_null_r_lpm": qr * _LPM,
-        "x_null_l_um": _open_mean_over(t, h["x_l"], z0, z1) * _UM,
-        "x_null_r_um": _open_mean_over(t, h["x_r"], z0, z1) * _UM,
-        "X_null_um": _mean_over(t, h["X"], z0, z1) * _UM,
-        "X_null_ripple_um": _ptp_over(t, h["X"], z0, z1) * _UM,
+        "x_null_l_um": _mean(np.maximum(h["x_l"][w], 0.0)) * _UM,
+        "x_null_r_um": _mean(np.maximum(h["x_r"][w], 0.0)) * _UM,
+        "X_null_um": _mean(h["X"][w]) * _UM,
+        "X_null_ripple_um": _ptp(h["X"][w]) * _UM,
     }
 
 

@@ -202,7 +202,7 @@ def test_windows_by_bisection_are_the_masks_samples():
     the mask t0 <= t <= t1 (or t < t1), so the same means to the last bit, on grids like the
     runs' (uniform, and a sine's: whole periods then the hold) and on windows that fall on a
     sample, between samples, outside the grid or are empty."""
-    from explorer.physics.transient.metrics import _mean_over, _ptp_over, _window
+    from explorer.physics.transient.metrics import _mean, _ptp, _window
 
     rng = np.random.default_rng(7)
     grids = [
@@ -223,7 +223,7 @@ def test_windows_by_bisection_are_the_masks_samples():
                     np.flatnonzero(open_mask), np.arange(t.size)[_window(t, a, b, closed=False)]
                 )
                 if mask.any():
-                    assert _mean_over(t, y, a, b) == float(np.mean(y[mask]))
-                    assert _ptp_over(t, y, a, b) == float(np.ptp(y[mask]))
+                    assert _mean(y[w]) == float(np.mean(y[mask]))
+                    assert _ptp(y[w]) == float(np.ptp(y[mask]))
                 else:
-                    assert math.isnan(_mean_over(t, y, a, b)) and math.isnan(_ptp_over(t, y, a, b))
+                    assert math.isnan(_mean(y[w])) and math.isnan(_ptp(y[w]))
