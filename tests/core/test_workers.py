@@ -98,10 +98,10 @@ def test_workers_die_with_a_killed_run(tmp_path, one_step_study_file):
 
 def test_the_full_models_compiled_calls_release_the_gil():
     """The parent watch is a Python thread: it runs during a worker's simulation only if the
-    integrator and the auxiliary history, the two long compiled calls of a run, release the GIL
+    integrator and the auxiliary histories, the long compiled calls of a run, release the GIL
     (numba's nogil). A worker deep in one long integration then still notices its run's death."""
     from explorer.physics.transient.solver import rodas4
-    from explorer.physics.transient.system import _aux_history
+    from explorer.physics.transient.system import _aux_history, _metric_aux
 
-    for fn in (rodas4, _aux_history):
+    for fn in (rodas4, _aux_history, _metric_aux):
         assert fn.targetoptions.get("nogil") is True, fn.__name__

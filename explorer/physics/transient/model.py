@@ -416,6 +416,59 @@ def bender(x, w, F, krb, x0, ks, cs, xmin, xmax, crb, m0):
     return (F - crb * w - krb * (x + x0) + Fst) / m0
 
 
+@njit(cache=True, inline="always")
+def piezo_valve_flows(xl, xr, pl, pr, prm):
+    """Flows [m^3/s] out of the two pilot nodes (pressures pl, pr [Pa]) through their
+    piezo-valves at the closure-member positions xl, xr [m], eqs (14)-(16): the curtain area
+    of the gap above the seat (:func:`valve_area`) and its laminar transition pressure.
+
+    The lines of :func:`rhs` that compute its ``qv_l``, ``qv_r``, for the metrics'
+    outputs (:func:`explorer.physics.transient.system.simulate`), which need them without a
+    whole right-hand side. rhs keeps its own copy: calling this from rhs, even inlined,
+    measured 3-5 % slower integration (the compiled rhs is scheduled differently).
+    ``test_the_metrics_outputs_are_the_full_auxiliary_historys_bit_for_bit`` holds the two
+    equal bit for bit under every option that changes them."""
+    dn = prm[P_DN]
+    rough = prm[P_R]
+    xminv = prm[P_XMINV]
+    join_max = prm[P_JOIN] > 0.5
+    pcr_fixed = prm[P_PCR0]
+    pcrk = prm[P_PCRK]
+    CD = prm[P_CD]
+    pT = prm[P_PT]
+    rho0 = prm[P_RHO0]
+    gap_l = max(xl - xminv, 0.0)
+    gap_r = max(xr - xminv, 0.0)
+    Avl = valve_area(gap_l, dn, rough, join_max, prm[P_BORE])
+    Avr = valve_area(gap_r, dn, rough, join_max, prm[P_BORE])
+    if pcr_fixed > 0.0:
+        pcrl = pcr_fixed
+        pcrr = pcr_fixed
+    elif prm[P_ANNULUS] > 0.5:
+        pcrl = pcrk * math.pi * dn * dn / (Avl * Avl)
+        pcrr = pcrk * math.pi * dn * dn / (Avr * Avr)
+    else:
+        pcrl = pcrk / Avl
+        pcrr = pcrk / Avr
+    return orifice_flow(CD, Avl, pl - pT, pcrl, rho0), orifice_flow(CD, Avr, pr - pT, pcrr, rho0)
+
+
+@njit(cache=True, inline="always")
+def main_stage_flow(X, prm):
+    """Main-stage flow P->A [m^3/s] at the spool position X [m], eq (5), with the metering
+    areas of eqs (3)-(4) under the study's join: the lines of :func:`rhs` that compute its
+    ``Q_main``, for the metrics (see :func:`piezo_valve_flows`)."""
+    b = prm[P_B]
+    Al = b * prm[P_CLR]
+    if prm[P_JOIN] > 0.5:
+        Apos = max(b * max(X, 0.0), Al)
+        Aneg = max(b * max(-X, 0.0), Al)
+    else:
+        Apos = b * max(X, 0.0) + Al
+        Aneg = b * max(-X, 0.0) + Al
+    return prm[P_CD] * max(Apos, Aneg) * math.sqrt((prm[P_PP] - prm[P_PT]) / prm[P_RHO0])
+
+
 @njit(cache=True)
 def rhs(t, y, prm, dem, dydt, aux):
     """dy/dt of the full model, eqs (1)-(26) of [1]; writes ``dydt`` (length NY) and the

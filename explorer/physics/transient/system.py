@@ -508,6 +508,25 @@ def _aux_history(t, Y, prm, dem):
     return out
 
 
+#: the auxiliary outputs the metrics read (:mod:`explorer.physics.transient.metrics`), in the
+#: column order of :func:`_metric_aux`
+METRIC_AUX = ("X_ref", "qv_l", "qv_r", "Q_main")
+
+
+@njit(cache=True, nogil=True)
+def _metric_aux(t, Y, prm, dem):
+    """The ``METRIC_AUX`` columns of :func:`_aux_history`: :func:`~explorer.physics.transient.model.demand`
+    and the flow lines of rhs (``piezo_valve_flows``, ``main_stage_flow``), the same numbers
+    bit for bit, at about a third of the cost of a whole right-hand side per sample."""
+    out = np.empty((t.size, 4))
+    for k in range(t.size):
+        y = Y[k]
+        out[k, 0] = M.demand(t[k], dem)
+        out[k, 1], out[k, 2] = M.piezo_valve_flows(y[M.IXL], y[M.IXR], y[M.IPL], y[M.IPR], prm)
+        out[k, 3] = M.main_stage_flow(y[M.IX], prm)
+    return out
+
+
 @dataclass
 class TransientResult:
     """Outcome of :func:`simulate`.
@@ -525,10 +544,23 @@ class TransientResult:
     units: dict
     t: np.ndarray
     Y: np.ndarray
-    aux: np.ndarray
     stats: dict
     test: object = None
     system: TransientSystem | None = field(default=None, repr=False)
+    _packed: tuple | None = field(default=None, repr=False)  # (prm, dem) of the run
+    _aux: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def aux(self) -> np.ndarray:
+        """Auxiliary outputs (``model.AUX`` columns) at ``t``: the right-hand side evaluated on
+        the history, computed on first use (the metrics need only ``METRIC_AUX``); NaN for
+        a failed run."""
+        if self._aux is None:
+            if self.success:
+                self._aux = _aux_history(self.t, self.Y, *self._packed)
+            else:
+                self._aux = np.full((self.t.size, M.NAUX), np.nan)
+        return self._aux
 
     def history(self) -> dict:
         """Time history as SI arrays keyed by state and auxiliary names (plus ``t``)."""
@@ -626,9 +658,6 @@ def simulate(system: TransientSystem, test, *, solver: Solver | None = None) -> 
     success = status == 0 and bool(np.isfinite(Y).all())
     if status == 0 and not success:
         message = "The solution became non-finite."
-    aux = (
-        _aux_history(t_out, Y, prm, dem) if success else np.full((t_out.size, M.NAUX), np.nan)
-    )  # success: Y finite
     check_interrupt()  # a Ctrl-C during the compiled calls is lost in numba's boxing (explorer.core.interrupt)
     stats = {
         "n_steps": int(st[1]),
@@ -638,9 +667,13 @@ def simulate(system: TransientSystem, test, *, solver: Solver | None = None) -> 
         "wall_s": wall,
         "method": s.method,
     }
-    result = TransientResult(success, message, {}, params, units, t_out, Y, aux, stats, test, system)
-    if success:
-        h = result.history()
+    result = TransientResult(success, message, {}, params, units, t_out, Y, stats, test, system, (prm, dem))
+    if success:  # Y finite
+        h = {"t": t_out}
+        for name, i in _STATE_INDEX.items():
+            h[name] = Y[:, i]
+        for name, col in zip(METRIC_AUX, _metric_aux(t_out, Y, prm, dem).T):
+            h[name] = col
         metrics = common_metrics(t_out, h)
         if isinstance(test, StepTest):
             metrics.update(step_metrics(t_out, h, test))

@@ -159,7 +159,17 @@ def test_compiled_functions_are_cached():
     S = importlib.import_module("explorer.physics.transient.system")
     solver = importlib.import_module("explorer.physics.transient.solver")
 
-    for f in (M.rhs, M.orifice_flow, M.demand, solver.rodas4, solver._lu_factor, S._aux_history):
+    for f in (
+        M.rhs,
+        M.orifice_flow,
+        M.demand,
+        M.piezo_valve_flows,
+        M.main_stage_flow,
+        solver.rodas4,
+        solver._lu_factor,
+        S._aux_history,
+        S._metric_aux,
+    ):
         assert f._cache.__class__.__name__ == "FunctionCache"
 
 

@@ -15,6 +15,7 @@ from explorer.physics.transient import (
     Pilot,
     SineTest,
     Solver,
+    StepTest,
     simulate,
     system_from_study,
 )
@@ -104,3 +105,46 @@ def test_sine_run_and_custom_demand():
     )
     with pytest.raises(TypeError):
         simulate(s, 3.0)
+
+
+@pytest.mark.parametrize(
+    "pilot",
+    [
+        {},
+        {"area_join": "max"},
+        {"valve_hydraulic_diameter": "annulus"},
+        {"transition_pressure": 2e5},
+        {"bore_limit": False},
+    ],
+    ids=["default", "max join", "annulus", "fixed p_cr", "no bore limit"],
+)
+def test_the_metrics_outputs_are_the_full_auxiliary_historys_bit_for_bit(pilot):
+    """A run computes only the auxiliary outputs its metrics read (METRIC_AUX, through the
+    functions the right-hand side calls), and the whole auxiliary history on first use: the
+    metrics' columns equal the right-hand side's own, bit for bit, under every pilot option
+    that changes the piezo-valve or main-stage flow, on a step and on a sine demand."""
+    from explorer.physics.transient.system import _AUX_INDEX, METRIC_AUX, _aux_history, _metric_aux
+
+    system = dataclasses.replace(paper_system(), pilot=dataclasses.replace(Pilot(), **pilot))
+    for test in (StepTest(0.7e-3, hold_time=5e-3, zero_time=5e-3, repeats=1), SineTest(100.0, cycles=2)):
+        r = simulate(system, test)
+        assert r.success, r.message
+        assert r._aux is None  # the metrics did not need the whole history
+        prm, dem = system.pack(), test.pack()
+        full = _aux_history(r.t, r.Y, prm, dem)
+        part = _metric_aux(r.t, r.Y, prm, dem)
+        for j, name in enumerate(METRIC_AUX):
+            assert np.array_equal(part[:, j], full[:, _AUX_INDEX[name]]), name
+        assert np.array_equal(r.aux, full) and r._aux is not None
+        h = r.history()
+        assert np.array_equal(h["qv_l"], full[:, _AUX_INDEX["qv_l"]]) and np.ptp(h["qv_l"]) > 0.0
+
+
+def test_a_failed_runs_auxiliary_history_is_nan():
+    r = simulate(paper_system(), StepTest(0.5e-3), solver=Solver(max_steps=20))
+    assert not r.success
+    from explorer.physics.transient.model import AUX
+
+    assert r.aux.shape == (r.t.size, len(AUX)) and np.isnan(r.aux).all()
+    h = r.history()
+    assert all(np.isnan(h[name]).all() for name, *_ in AUX)
