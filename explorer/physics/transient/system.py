@@ -558,6 +558,7 @@ class TransientResult:
         if self._aux is None:
             if self.success:
                 self._aux = _aux_history(self.t, self.Y, *self._packed)
+                check_interrupt()  # as after the run's own compiled calls
             else:
                 self._aux = np.full((self.t.size, M.NAUX), np.nan)
         return self._aux
