@@ -42,8 +42,7 @@ from explorer.analysis.robust.tolerances import (
 )
 from explorer.analysis.survey.ranking import design_table, pareto_rank
 from explorer.core.units import DISPLAY_FACTOR
-from explorer.physics import simplified as sm
-from explorer.physics.constraints import BOUC_WEN_DEFAULTS
+from explorer.physics.constraints import BOUC_WEN_DEFAULTS, remnant_voltage
 from explorer.physics.unknowns import DEFAULT_UNKNOWNS
 
 __all__ = [
@@ -106,8 +105,8 @@ def remnant_band(unknowns=DEFAULT_UNKNOWNS) -> tuple[float, float]:
     for u in unknowns:
         if u.name in ranges:
             box[ranges[u.name]] = [u.low, u.high]
-    vals = [
-        abs(sm.bouc_wen_remnant_eq24(a, b, c, BOUC_WEN_DEFAULTS["V_swing"], BOUC_WEN_DEFAULTS["cycles"]))
+    vals = [  # remnant_voltage: eq (24) integrated once per corner, cached (a run asks ~50 times)
+        remnant_voltage(a, b, c, BOUC_WEN_DEFAULTS["V_swing"], BOUC_WEN_DEFAULTS["cycles"])
         for a in box["alpha_dv"]
         for b in box["beta"]
         for c in box["delta"]
