@@ -547,7 +547,6 @@ class TransientResult:
     stats: dict
     test: object = None
     system: TransientSystem | None = field(default=None, repr=False)
-    _packed: tuple | None = field(default=None, repr=False)  # (prm, dem) of the run
     _aux: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -557,7 +556,7 @@ class TransientResult:
         a failed run."""
         if self._aux is None:
             if self.success:
-                self._aux = _aux_history(self.t, self.Y, *self._packed)
+                self._aux = _aux_history(self.t, self.Y, self.system.pack(), self.test.pack())
                 check_interrupt()  # as after the run's own compiled calls
             else:
                 self._aux = np.full((self.t.size, M.NAUX), np.nan)
@@ -668,7 +667,7 @@ def simulate(system: TransientSystem, test, *, solver: Solver | None = None) -> 
         "wall_s": wall,
         "method": s.method,
     }
-    result = TransientResult(success, message, {}, params, units, t_out, Y, stats, test, system, (prm, dem))
+    result = TransientResult(success, message, {}, params, units, t_out, Y, stats, test, system)
     if success:  # Y finite
         h = {"t": t_out}
         for name, i in _STATE_INDEX.items():
