@@ -108,7 +108,9 @@ class RobustStage:
         own tests leave plus its controller's standing offset at null (``yield_drive``:
         ``remnant_drive_V`` + ``V_offset_null_V`` of
         :func:`explorer.analysis.designs.drive_remnant.drive_columns`; NaN without a measured
-        drive). The two agree when the null leakage is not checked."""
+        drive), or, where the drive test's history gave it, the steady bender voltage that leaks
+        as the loop's own state at null (``V_null_loop_V``), held the same in every sample. The
+        two agree when the null leakage is not checked."""
         if confirmed is None or not len(confirmed) or "remnant_drive_V" not in confirmed.columns:
             return confirmed
         study, tol = self.study, self.result.tolerances
@@ -122,6 +124,9 @@ class RobustStage:
             row = out.iloc[[i]][["bender", "A_r0_mm2", "d_mm", "x0_mm"]]
             if "V_offset_null_V" in out.columns:
                 rem = rem + float(out["V_offset_null_V"].iloc[i])
+            loop = float(out["V_null_loop_V"].iloc[i]) if "V_null_loop_V" in out.columns else math.nan
+            if math.isfinite(loop):
+                rem = loop  # the loop's own state at null, where its history is at hand
             for key, st in (
                 ("yield", stage),
                 ("yield_drive", dataclasses.replace(stage, remnant_voltage=rem)),
@@ -188,6 +193,7 @@ def _json_row(row) -> dict:
         "force_margin_N",
         "q_null_lpm",
         "q_null_drive_lpm",
+        "q_null_loop_lpm",
         "yield",
         "yield_se",
         "yield_drive",

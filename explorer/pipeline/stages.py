@@ -11,7 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from explorer.analysis.designs.drive_remnant import drive_columns
+import numpy as np
+
+from explorer.analysis.designs.drive_remnant import drive_columns, null_window_state
 from explorer.analysis.optimise import optimise
 from explorer.analysis.search import YieldModel, answer, attach_answer, outcome_from_runs, run_search
 from explorer.analysis.survey.study_survey import run_study
@@ -307,9 +309,10 @@ def confirmation_stage(
     lookup = robust.lookup(ranked) if robust is not None else ranked  # references: negative ranks
     best = optimum.result.optimum if optimum.result is not None else None
     confirmed = confirm(lookup, results, tasks, ctx.requirements, optimum=best, thresholds=thresholds)
-    # the simplified null leakage at the tests' own drive, with each controller's offset at null
+    # the simplified null leakage at the tests' own drive, with each controller's offset at null,
+    # and at the bender state its drive test's loop left at null (from the stored history)
     offsets = {t.rank: t.system.compensation_offset() * t.system.amplifier.K_a for t in tasks}
-    confirmed = drive_columns(ctx.study, confirmed, offsets)
+    confirmed = drive_columns(ctx.study, confirmed, offsets, _stored_null_state(ctx.out))
     verdicts = confirm_verdicts(lookup, results, tasks, ctx.requirements, optimum=best)
     if robust is not None:
         confirmed = robust.drive_yields(confirmed)
@@ -318,6 +321,25 @@ def confirmation_stage(
             _settle_answer(ans, robust.recommendation)
             robust.recommendation = attach_answer(robust.recommendation, ans.record)
     return Confirmation(tasks, results, confirmed, verdicts)
+
+
+def _stored_null_state(out):
+    """(row, test label) -> the bender state at null of that test's stored history
+    (:func:`explorer.analysis.designs.drive_remnant.null_window_state`), None when the row
+    names no readable history."""
+
+    def state(row, label):
+        name = row.get(f"history_at_{label}")
+        if not isinstance(name, str) or not name:
+            return None
+        path = out / name
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                return null_window_state(data)
+        except (OSError, KeyError, ValueError):
+            return None
+
+    return state
 
 
 def _settle_answer(ans: Answer, recommendation: dict | None) -> None:

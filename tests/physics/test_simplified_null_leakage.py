@@ -15,6 +15,7 @@ leakage of that flutter stays within 7 % of the static balance's.
 
 import dataclasses
 import functools
+import inspect
 import math
 
 import numpy as np
@@ -383,6 +384,24 @@ TUNED_FLOATING = {
 }
 
 
+#: a design of the paper study whose loop ripples across lift-off at null (1.4 µm peak to peak
+#: in the study's run, its tuned controller): the balance at the mean bender state seats it,
+#: the full model lifts it within the window
+RIPPLING = {
+    "CMBR07 pid+ci+dbc rippling": (
+        "CMBR07",
+        0.3875,
+        0.54,
+        0.082055,
+        "pid+ci+dbc",
+        5.410225,
+        831.62993,
+        0.0053280,
+        11044.698,
+    ),
+}
+
+
 @functools.cache
 def _tuned_floating_run(label):
     """(paper study, full-model system, result) of a :data:`TUNED_FLOATING` design with its
@@ -390,7 +409,7 @@ def _tuned_floating_run(label):
     read it."""
     from explorer.analysis.designs.full_model import design_system
 
-    bender, A, d, x0, structure, kp, ki, kd, N = TUNED_FLOATING[label]
+    bender, A, d, x0, structure, kp, ki, kd, N = {**TUNED_FLOATING, **RIPPLING}[label]
     study = load_study(ROOT / "studies" / "paper.toml")
     design = {"A_r0": f"{A} mm^2", "d": f"{d} mm", "bender": bender, "x0": f"{x0} mm"}
     _, _, system = design_system(study, design)
@@ -491,3 +510,86 @@ def test_the_remnant_at_null_is_eq24_along_the_loops_own_voltage_path(label):
     print(label, "extremes-only path misses n at null by", [f"{m:.3f} V" for m in misses])
     if structure == "pid+ci+dbc":  # its loop holds the set point through minor loops that count
         assert max(misses) > 0.5, misses
+
+
+@pytest.mark.parametrize("label", [*TUNED_FLOATING, *RIPPLING])
+def test_the_balance_along_the_loops_state_at_null_is_the_full_models_leakage(label):
+    """``q_null_loop_lpm`` (:func:`loop_null_leakage`): the static balance at each sample of the
+    bender state the full model's loop left at null (V_amp - n over the null window of the
+    stored history), averaged, is within 10 % of the full model's null leakage after the step,
+    on designs with dead-band compensation that float (the drive figure reads them as an upper
+    estimate). On the rippling one the balance at the mean state alone misses by more than
+    10 %: the loop lifts the valve intermittently, and the averaging is what catches it. The
+    steady voltage V_eq leaks the same through the ranking's own balance (evaluate_arrays with
+    that remnant), which is what the yield's samples take."""
+    from explorer.analysis.designs.drive_remnant import NULL_WINDOW_S, loop_null_leakage, null_window_state
+    from explorer.physics.transient.metrics import step_metrics
+
+    bender, A, d, x0 = {**TUNED_FLOATING, **RIPPLING}[label][:4]
+    assert inspect.signature(step_metrics).parameters["average_time"].default == NULL_WINDOW_S
+    study, _system, r = _tuned_floating_run(label)
+    b = study.catalog[bender]
+    V_l, V_r = null_window_state(r.to_frame())
+    q, x, v_eq = loop_null_leakage(study.stage(), b, A * 1e-6, d * 1e-3, x0 * 1e-3, V_l, V_r)
+    q_full = r.metrics["q_null_lpm"]
+
+    def steady(V):  # the ranking's own balance with a steady bender voltage V [V]
+        stage = dataclasses.replace(study.stage(), remnant_voltage=max(V, 0.0))
+        return float(
+            evaluate_arrays(stage, A * 1e-6, d * 1e-3, b.L_max, b.F_b_max, b.k_rb, x0 * 1e-3)["q_null"]
+        )
+
+    mean_state = max(steady(float(np.mean(V))) for V in (V_l, V_r))
+    print(
+        f"{label}: loop {q * 6e4:.4f}, mean state {mean_state * 6e4:.4f}, full {q_full:.4f} L/min; V_eq {v_eq:.3f} V"
+    )
+    assert q * 6e4 == pytest.approx(q_full, rel=0.10)
+    assert steady(v_eq) == pytest.approx(q, rel=1e-6)
+    if label in RIPPLING:
+        assert x > 0.0 and abs(mean_state * 6e4 / q_full - 1) > 0.10
+
+
+def test_drive_columns_take_the_loops_state_from_the_history_they_are_given():
+    """With a ``null_state`` function the drive columns add the loop's figures of
+    :func:`loop_null_leakage`; a row it has no history for gets NaN there and keeps the drive
+    figures."""
+    from explorer.analysis.designs.drive_remnant import drive_columns, loop_null_leakage
+
+    label = next(iter(RIPPLING))
+    bender, A, d, x0 = RIPPLING[label][:4]
+    study, _system, r = _tuned_floating_run(label)
+    frame = r.to_frame()
+    rows = pd.DataFrame(
+        [
+            {
+                "rank": k,
+                "bender": bender,
+                "A_r0_mm2": A,
+                "d_mm": d,
+                "x0_mm": x0,
+                "q_null_lpm": 0.02,
+                "repeats_at_1mm": 3,
+                "V_amp_max_V_at_1mm": r.metrics["V_amp_max_V"],
+                "history_at_1mm": h,
+            }
+            for k, h in ((1, "run.npz"), (2, ""))
+        ]
+    )
+    calls = []
+
+    def state(row, test):
+        calls.append((row["rank"], test))
+        if not row["history_at_" + test]:
+            return None
+        t = frame["t_ms"].to_numpy()
+        w = t >= t[-1] - 5.0
+        return tuple((frame[f"V_amp_{s}_V"] - frame[f"n_{s}_V"]).to_numpy()[w] for s in "lr")
+
+    out = drive_columns(study, rows, None, state)
+    assert calls == [(1, "1mm"), (2, "1mm")]
+    want = loop_null_leakage(
+        study.stage(), study.catalog[bender], A * 1e-6, d * 1e-3, x0 * 1e-3, *state(rows.iloc[0], "1mm")
+    )
+    assert out["q_null_loop_lpm"].iloc[0] == pytest.approx(want[0] * 6e4, rel=1e-12)
+    assert out["V_null_loop_V"].iloc[0] == pytest.approx(want[2], rel=1e-12)
+    assert np.isnan(out["q_null_loop_lpm"].iloc[1]) and np.isfinite(out["q_null_drive_lpm"].iloc[1])

@@ -105,6 +105,11 @@ def test_drive_yields_repeat_the_rankings_yield_at_the_bound(paper):
     assert yd[1] >= y[1] and out["remnant_drive_V"].iloc[1] < out["remnant_drive_V"].iloc[0]
     assert np.isnan(yd[2]) and y[2] == pytest.approx(ranked_yield, abs=1e-12)
     assert np.isnan(y[3]) and np.isnan(yd[3]) and out["drive_test"].iloc[3] == ""
+    # the loop's own state at null, where a history gave it, takes the drive's place: at the
+    # bound's remnant it is the ranked yield again, whatever the drive
+    looped = out.drop(columns=["yield", "yield_drive"]).iloc[[1]].copy()
+    looped["V_null_loop_V"] = out["remnant_drive_V"].iloc[0]
+    assert rs.drive_yields(looped)["yield_drive"].iloc[0] == pytest.approx(ranked_yield, abs=1e-12)
     best = {**cand.iloc[0].to_dict(), **out.iloc[1].to_dict()}
     from explorer.analysis.robust.recommendation import recommend
 
@@ -131,3 +136,16 @@ def test_drive_sentence_names_the_compensation_offset_when_there_is_one():
     assert "29.0%" in with_off and "q_null_lpm_at_1mm" in with_off
     assert "compensation" not in without and "with that remnant" in without
     assert _drive_sentence({"drive_test": "", "V_drive_max_V": float("nan")}) is None
+    # with the loop's own state at null (from the drive test's history) that figure leads
+    loop = {
+        **base,
+        "V_offset_null_V": 2.11,
+        "yield_drive": 0.38,
+        "q_null_loop_lpm": 0.0292,
+        "V_null_loop_V": 7.01,
+    }
+    s = _drive_sentence(loop)
+    assert "At the bender state its loop left at null" in s and "steady 7.01 V" in s
+    assert "0.0292 L/min per valve and the yield 38.0% (q_null_loop_lpm" in s and "q_null_lpm_at_1mm" in s
+    assert "from the drive alone it reads 0.0485 L/min (an upper estimate, q_null_drive_lpm)" in s
+    assert "upper estimate" not in _drive_sentence({**loop, "V_offset_null_V": 0.0})

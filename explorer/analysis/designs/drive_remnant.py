@@ -18,7 +18,18 @@ with dead-band compensation holds a standing offset at null that pushes the valv
 the balance adds it (``V_offset_null_V``), and the figure is then an upper estimate, since the
 full model's loop moves at null and unwinds part of the remnant.
 
-Pure: a study and a confirmation table in, the table with :data:`DRIVE_COLUMNS` out.
+What decides the null leakage of a compensated design is the bender state the loop leaves
+at null, V_amp - n of eq (23) for each bender, and that is known only from the full model's
+run: it follows the loop's own voltage path (``docs/model.md``). Where the drive test's
+history is at hand, :func:`loop_null_leakage` puts that state into the same static balance,
+sample by sample over the null window (:data:`NULL_WINDOW_S`, that of the full model's
+``q_null_lpm``), and averages: ``q_null_loop_lpm``, with ``V_null_loop_V``, the steady bender
+voltage that leaks as much, which the yield's samples then take (``yield_drive``). On the paper
+study's 27 confirmed designs this is within 5 % of the full model's null leakage after the
+drive test, where the drive figure reads up to 2.7 times it.
+
+Pure: a study and a confirmation table in (and, for the loop's columns, a function that
+returns a design's bender state at null), the table with :data:`DRIVE_COLUMNS` out.
 """
 
 from __future__ import annotations
@@ -29,14 +40,30 @@ import math
 import numpy as np
 
 from explorer.core.units import DISPLAY_FACTOR as F
+from explorer.physics import simplified as sm
 from explorer.physics.constraints import evaluate_arrays
 
-__all__ = ["DRIVE_COLUMNS", "drive_swing", "drive_columns"]
+__all__ = [
+    "DRIVE_COLUMNS",
+    "NULL_WINDOW_S",
+    "drive_swing",
+    "drive_columns",
+    "loop_null_leakage",
+    "null_window_state",
+]
+
+#: the null window [s] at the end of a step test's last repeat over which the full model
+#: averages its null leakage (``average_time`` of
+#: :func:`explorer.physics.transient.metrics.step_metrics`)
+NULL_WINDOW_S = 5e-3
 
 #: the columns :func:`drive_columns` adds: the step test whose drive counts and its largest
 #: amplifier voltage [V], the remnant |n| of eq (24) that drive leaves [V], the controller's
 #: standing offset at the bender at null [V] (dead-band compensation, else 0), and the
-#: simplified null leakage per valve [L/min] and opening [µm] with both
+#: simplified null leakage per valve [L/min] and opening [µm] with both; then, from the drive
+#: test's history (:func:`loop_null_leakage`), the steady bender voltage [V] that leaks as the
+#: loop's own state at null does, and the leakage per valve [L/min] and mean opening [µm] of
+#: the static balance along that state
 DRIVE_COLUMNS = (
     "drive_test",
     "V_drive_max_V",
@@ -44,6 +71,9 @@ DRIVE_COLUMNS = (
     "V_offset_null_V",
     "q_null_drive_lpm",
     "x_null_drive_um",
+    "V_null_loop_V",
+    "q_null_loop_lpm",
+    "x_null_loop_um",
 )
 
 _PREFIX = "V_amp_max_V_at_"
@@ -76,7 +106,82 @@ def drive_swing(row) -> tuple[float, str]:
     return use[label], label
 
 
-def drive_columns(study, confirmed, offsets=None):
+def null_window_state(history, window=NULL_WINDOW_S):
+    """(V_l, V_r) [V]: V_amp - n of each bender (eq 23: the bender force is K_dv (V_amp - n))
+    over the last ``window`` [s] of a stored history (the columns ``t_ms``, ``V_amp_l_V``,
+    ``n_l_V``, ``V_amp_r_V``, ``n_r_V`` of ``histories/<key>.npz``): the state a step test's
+    loop leaves at null."""
+    t = np.asarray(history["t_ms"], dtype=float) / F["ms"]
+    w = t >= t[-1] - window
+    return tuple(
+        np.asarray(history[f"V_amp_{s}_V"], dtype=float)[w] - np.asarray(history[f"n_{s}_V"], dtype=float)[w]
+        for s in ("l", "r")
+    )
+
+
+def _balance(stage, bender, A_r0, d, x0, x_max, V):
+    """(x_null [m], q_null [m^3/s]) of the static balance with the bender force K_dv V, V >= 0
+    pushing the valve open (arrays broadcast with V)."""
+    op, oil = stage.operating_point, stage.oil
+    F_b = bender.F_b_max / stage.drive_voltage * np.maximum(np.asarray(V, dtype=float), 0.0)
+    return sm.null_float_eq11_14_18(
+        A_r0,
+        d,
+        stage.roughness,
+        bender.k_rb,
+        x0,
+        F_b,
+        x_max,
+        op.supply_pressure,
+        op.tank_pressure,
+        oil.density,
+        oil.discharge_coefficient,
+        stage.bore_exponent,
+    )
+
+
+def loop_null_leakage(stage, bender, A_r0, d, x0, V_l, V_r, refinements=4) -> tuple[float, float, float]:
+    """(q_null [m^3/s], x_null [m], V_eq [V]) per valve at the bender state a loop left at null.
+
+    ``V_l``, ``V_r``: V_amp - n [V] of each bender over the null window (samples,
+    :func:`null_window_state`); positive pushes its valve open (eq 23), negative holds it
+    down (taken as 0: the seat takes it). The static balance of
+    :func:`explorer.physics.simplified.null_float_eq11_14_18` (eqs 11, 14, 16-18) at each
+    sample, averaged, quasi-statically: the loop's hold ripple makes a valve near lift-off lift
+    and reseat within the window, and the balance at the mean state misses that (on the paper
+    study, by up to 25 % of the leakage; averaged, within 5 %). The valve that leaks more
+    counts, as in the full model's ``q_null_lpm`` (of two that leak alike, the one nearer
+    lift-off). ``V_eq``: the steady voltage at which the balance leaks that mean, found between
+    the side's extremes on a 65-point grid refined ``refinements`` times (the leakage is
+    non-decreasing in V; 4 resolve 1e-7 of the range); the side's mean state where the valve
+    never lifts. A_r0 [m^2], d [m], x0 [m]; ``bender`` with ``F_b_max``, ``k_rb``, ``L_max``.
+    NaN for empty or non-finite windows."""
+    x_max = float(evaluate_arrays(stage, A_r0, d, bender.L_max, bender.F_b_max, bender.k_rb, x0)["x_max"])
+    best, key = (math.nan, math.nan, math.nan), None
+    for V in (V_l, V_r):
+        V = np.maximum(np.asarray(V, dtype=float), 0.0)
+        if not V.size or not np.isfinite(V).all():
+            continue
+        x, q = _balance(stage, bender, A_r0, d, x0, x_max, V)
+        q_mean, x_mean = float(np.mean(q)), float(np.mean(x))
+        if key is not None and (q_mean, float(np.mean(V))) <= key:
+            continue
+        key = (q_mean, float(np.mean(V)))
+        if not (x > 0.0).any():
+            v_eq = float(np.mean(V))  # seated throughout: the mean state, seated too
+        else:
+            lo, hi = float(V.min()), float(V.max())
+            for _ in range(refinements):
+                grid = np.linspace(lo, hi, 65)
+                above = _balance(stage, bender, A_r0, d, x0, x_max, grid)[1] >= q_mean
+                k = min(max(int(np.searchsorted(above, True)), 1), 64)
+                lo, hi = float(grid[k - 1]), float(grid[k])
+            v_eq = 0.5 * (lo + hi)
+        best = (q_mean, x_mean, v_eq)
+    return best
+
+
+def drive_columns(study, confirmed, offsets=None, null_state=None):
     """``confirmed`` (one row per confirmed design: ``bender``, ``A_r0_mm2``, ``d_mm``,
     ``x0_mm`` and the full model's ``V_amp_max_V_at_<test>``) with :data:`DRIVE_COLUMNS` added
     after ``q_null_lpm``: the drive of :func:`drive_swing`, so that ``q_null_drive_lpm`` compares
@@ -88,7 +193,11 @@ def drive_columns(study, confirmed, offsets=None):
     :meth:`explorer.physics.transient.system.TransientSystem.compensation_offset`; absent: 0).
     The offset pushes the valve open as the remnant does (eq 23: K_dv (V_amp - n)), so the balance
     takes |n| + offset. With compensation the full model's loop moves at null and leaks less than
-    that: the figure is then an upper estimate (``docs/model.md``)."""
+    that: the figure is then an upper estimate (``docs/model.md``).
+
+    ``null_state``: (row, drive test label) -> (V_l, V_r) [V] of :func:`null_window_state`
+    from that test's history, or None; with it, the loop's columns of :func:`loop_null_leakage`
+    (NaN where it returns None)."""
     if confirmed is None or not len(confirmed):
         return confirmed
     out = confirmed.copy()
@@ -118,6 +227,19 @@ def drive_columns(study, confirmed, offsets=None):
         cols["V_offset_null_V"][i] = off
         cols["q_null_drive_lpm"][i] = float(o["q_null"]) * F["lpm"]
         cols["x_null_drive_um"][i] = float(o["x_null"]) * F["um"]
+        state = null_state(row, label) if null_state is not None else None
+        if state is not None:
+            q, x, v_eq = loop_null_leakage(
+                study.stage(),
+                b,
+                float(row["A_r0_mm2"]) / F["mm2"],
+                float(row["d_mm"]) / F["mm"],
+                float(row["x0_mm"]) / F["mm"],
+                *state,
+            )
+            cols["V_null_loop_V"][i] = v_eq
+            cols["q_null_loop_lpm"][i] = q * F["lpm"]
+            cols["x_null_loop_um"][i] = x * F["um"]
     at = out.columns.get_loc("q_null_lpm") + 1 if "q_null_lpm" in out.columns else len(out.columns)
     for j, c in enumerate(DRIVE_COLUMNS):
         out.insert(at + j, c, cols[c])

@@ -190,13 +190,35 @@ _QUOTED = (
 
 def _drive_sentence(best) -> str | None:
     """The sentence on the simplified null leakage at the design's own drive (the confirmed
-    table's drive columns), None without them."""
+    table's drive columns) and, where the drive test's history gave it, at the bender state its
+    loop left at null; None without them."""
     qd, vd = _num(best.get("q_null_drive_lpm")), _num(best.get("V_drive_max_V"))
     if qd is None or vd is None:
         return None
     yd = _num(best.get("yield_drive"))
     test = best.get("drive_test") if isinstance(best.get("drive_test"), str) else ""
     off = _num(best.get("V_offset_null_V")) or 0.0
+    ql, vl = _num(best.get("q_null_loop_lpm")), _num(best.get("V_null_loop_V"))
+    compare = f", to compare with the full model's q_null_lpm_at_{test}" if test else ""
+    head = (
+        f"Its {test + ' ' if test else ''}test drives the amplifiers to {_sig(vd)} V, which leaves a "
+        f"remnant of {_f(best.get('remnant_drive_V'), '.2g')} V"
+    )
+    if ql is not None and vl is not None:
+        est = "an upper estimate, " if off > 0 else ""
+        return (
+            head
+            + (
+                f"; its controller's dead-band compensation holds {_sig(off)} V at null on top of it"
+                if off > 0
+                else ""
+            )
+            + f". At the bender state its loop left at null (which leaks as a steady {_sig(vl)} V at the "
+            f"bender would), the simplified null leakage is {_sig(ql)} L/min per valve"
+            + (f" and the yield {_pct(yd)}" if yd is not None else "")
+            + f" (q_null_loop_lpm{compare}; yield_drive); from the drive alone it reads {_sig(qd)} "
+            f"L/min ({est}q_null_drive_lpm)."
+        )
     held = (
         f"; its controller's dead-band compensation holds {_sig(off)} V at null on top of it, and with "
         "both the simplified null leakage, an upper estimate (the loop moves at null), is "
@@ -204,14 +226,10 @@ def _drive_sentence(best) -> str | None:
         else ": with that remnant the simplified null leakage is "
     )
     return (
-        f"Its {test + ' ' if test else ''}test drives the amplifiers to {_sig(vd)} V, which leaves a "
-        f"remnant of {_f(best.get('remnant_drive_V'), '.2g')} V{held}{_sig(qd)} L/min per valve"
+        head
+        + f"{held}{_sig(qd)} L/min per valve"
         + (f" and the yield {_pct(yd)}" if yd is not None else "")
-        + (
-            f" (q_null_drive_lpm, to compare with the full model's q_null_lpm_at_{test}; yield_drive)."
-            if test
-            else " (q_null_drive_lpm, yield_drive)."
-        )
+        + (f" (q_null_drive_lpm{compare}; yield_drive)." if test else " (q_null_drive_lpm, yield_drive).")
     )
 
 
