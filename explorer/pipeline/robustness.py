@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from explorer.analysis.designs.drive_remnant import loop_remnant_voltage
 from explorer.analysis.designs.point import resolve_x0
 from explorer.analysis.robust.recommendation import recommend
 from explorer.analysis.robust.selection import remnant_band, robust_selection, robust_table
@@ -109,8 +110,9 @@ class RobustStage:
         ``remnant_drive_V`` + ``V_offset_null_V`` of
         :func:`explorer.analysis.designs.drive_remnant.drive_columns`; NaN without a measured
         drive), or, where the drive test's history gave it, the steady bender voltage that leaks
-        as the loop's own state at null (``V_null_loop_V``), held the same in every sample. The
-        two agree when the null leakage is not checked."""
+        as the loop's own state at null (``V_null_loop_V``, through
+        :func:`~explorer.analysis.designs.drive_remnant.loop_remnant_voltage`), held the same in
+        every sample. The two agree when the null leakage is not checked."""
         if confirmed is None or not len(confirmed) or "remnant_drive_V" not in confirmed.columns:
             return confirmed
         study, tol = self.study, self.result.tolerances
@@ -125,8 +127,8 @@ class RobustStage:
             if "V_offset_null_V" in out.columns:
                 rem = rem + float(out["V_offset_null_V"].iloc[i])
             loop = float(out["V_null_loop_V"].iloc[i]) if "V_null_loop_V" in out.columns else math.nan
-            if math.isfinite(loop):
-                rem = loop  # the loop's own state at null, where its history is at hand
+            if math.isfinite(loop):  # the loop's own state at null, where its history is at hand
+                rem = loop_remnant_voltage(stage, study.catalog[out["bender"].iloc[i]], loop)
             for key, st in (
                 ("yield", stage),
                 ("yield_drive", dataclasses.replace(stage, remnant_voltage=rem)),
@@ -135,7 +137,8 @@ class RobustStage:
                     rt = robust_table(st, benders, row, tol, fail_safe=study.fail_safe, samples=samples)
                     ys[key][i] = float(rt["yield"].iloc[0])
         out = out.drop(columns=[k for k in ys if k in out.columns])
-        at = out.columns.get_loc("q_null_drive_lpm") + 1
+        last = "x_null_loop_um" if "x_null_loop_um" in out.columns else "q_null_drive_lpm"
+        at = out.columns.get_loc(last) + 1
         for j, key in enumerate(ys):
             out.insert(at + j, key, ys[key])
         return out

@@ -9,11 +9,12 @@ runs here, serially while the background holds the pool.
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass
 
 import numpy as np
 
-from explorer.analysis.designs.drive_remnant import drive_columns, null_window_state
+from explorer.analysis.designs.drive_remnant import NULL_WINDOW_S, drive_columns, null_window_state
 from explorer.analysis.optimise import optimise
 from explorer.analysis.search import YieldModel, answer, attach_answer, outcome_from_runs, run_search
 from explorer.analysis.survey.study_survey import run_study
@@ -312,7 +313,8 @@ def confirmation_stage(
     # the simplified null leakage at the tests' own drive, with each controller's offset at null,
     # and at the bender state its drive test's loop left at null (from the stored history)
     offsets = {t.rank: t.system.compensation_offset() * t.system.amplifier.K_a for t in tasks}
-    confirmed = drive_columns(ctx.study, confirmed, offsets, _stored_null_state(ctx.out))
+    window = min(NULL_WINDOW_S, ctx.tests.step_zero)  # the full model's null window (step_metrics)
+    confirmed = drive_columns(ctx.study, confirmed, offsets, _stored_null_state(ctx.out, window))
     verdicts = confirm_verdicts(lookup, results, tasks, ctx.requirements, optimum=best)
     if robust is not None:
         confirmed = robust.drive_yields(confirmed)
@@ -323,20 +325,20 @@ def confirmation_stage(
     return Confirmation(tasks, results, confirmed, verdicts)
 
 
-def _stored_null_state(out):
-    """(row, test label) -> the bender state at null of that test's stored history
-    (:func:`explorer.analysis.designs.drive_remnant.null_window_state`), None when the row
-    names no readable history."""
+def _stored_null_state(out, window):
+    """(row, test label) -> the bender state at null over the last ``window`` [s] of that test's
+    stored history (:func:`explorer.analysis.designs.drive_remnant.null_window_state`), None
+    when the row names no history or its file cannot be read (missing, truncated, a column
+    short): the loop's columns are then NaN, and the run goes on."""
 
     def state(row, label):
         name = row.get(f"history_at_{label}")
         if not isinstance(name, str) or not name:
             return None
-        path = out / name
         try:
-            with np.load(path, allow_pickle=False) as data:
-                return null_window_state(data)
-        except (OSError, KeyError, ValueError):
+            with np.load(out / name, allow_pickle=False) as data:
+                return null_window_state(data, window)
+        except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile):
             return None
 
     return state

@@ -593,3 +593,32 @@ def test_drive_columns_take_the_loops_state_from_the_history_they_are_given():
     assert out["q_null_loop_lpm"].iloc[0] == pytest.approx(want[0] * 6e4, rel=1e-12)
     assert out["V_null_loop_V"].iloc[0] == pytest.approx(want[2], rel=1e-12)
     assert np.isnan(out["q_null_loop_lpm"].iloc[1]) and np.isfinite(out["q_null_drive_lpm"].iloc[1])
+
+
+def test_the_runs_stored_history_gives_the_loops_state_or_nothing(tmp_path):
+    """The pipeline reads the bender state at null from the drive test's stored history (the
+    bytes a run writes): the last ``window`` of V_amp - n, as from the result itself; a row
+    with no history, a missing file, a truncated one or one without the columns gives None
+    (the loop's columns NaN, the run goes on), never an exception."""
+    from explorer.analysis.designs.drive_remnant import null_window_state
+    from explorer.pipeline.stages import _stored_null_state
+    from explorer.pipeline.tasks import _history_bytes
+
+    _study, _system, r = _tuned_floating_run(next(iter(RIPPLING)))
+    (tmp_path / "histories").mkdir()
+    data = _history_bytes(r)
+    (tmp_path / "histories" / "run.npz").write_bytes(data)
+    (tmp_path / "histories" / "cut.npz").write_bytes(data[: len(data) // 2])
+    (tmp_path / "histories" / "empty.npz").write_bytes(b"")
+    np.savez(tmp_path / "histories" / "short.npz", t_ms=r.t * 1e3)
+    state = _stored_null_state(tmp_path, 3e-3)
+    V_l, V_r = state({"history_at_1mm": "histories/run.npz"}, "1mm")
+    h = r.history()
+    w = h["t"] >= h["t"][-1] - 3e-3
+    assert V_l.size == int(w.sum()) > 10
+    assert np.allclose(V_l, (h["Va_l"] - h["n_l"])[w], rtol=1e-12, atol=1e-12)
+    assert np.allclose(V_r, (h["Va_r"] - h["n_r"])[w], rtol=1e-12, atol=1e-12)
+    assert null_window_state(r.to_frame())[0].size > V_l.size  # the default window, 5 ms
+    for name in ("", "histories/none.npz", "histories/cut.npz", "histories/empty.npz", "histories/short.npz"):
+        assert state({"history_at_1mm": name}, "1mm") is None, name
+    assert state({}, "1mm") is None

@@ -107,9 +107,11 @@ def test_drive_yields_repeat_the_rankings_yield_at_the_bound(paper):
     assert np.isnan(y[3]) and np.isnan(yd[3]) and out["drive_test"].iloc[3] == ""
     # the loop's own state at null, where a history gave it, takes the drive's place: at the
     # bound's remnant it is the ranked yield again, whatever the drive
-    looped = out.drop(columns=["yield", "yield_drive"]).iloc[[1]].copy()
-    looped["V_null_loop_V"] = out["remnant_drive_V"].iloc[0]
-    assert rs.drive_yields(looped)["yield_drive"].iloc[0] == pytest.approx(ranked_yield, abs=1e-12)
+    looped = out.drop(columns=["yield", "yield_drive"]).iloc[[1, 1]].copy()
+    looped["V_null_loop_V"] = [out["remnant_drive_V"].iloc[0], 60.0]
+    yl = rs.drive_yields(looped)["yield_drive"].to_numpy()
+    assert yl[0] == pytest.approx(ranked_yield, abs=1e-12)
+    assert yl[1] < ranked_yield <= yd[1]  # 60 V at the bender lifts the valve: the check binds
     best = {**cand.iloc[0].to_dict(), **out.iloc[1].to_dict()}
     from explorer.analysis.robust.recommendation import recommend
 
@@ -147,5 +149,6 @@ def test_drive_sentence_names_the_compensation_offset_when_there_is_one():
     s = _drive_sentence(loop)
     assert "At the bender state its loop left at null" in s and "steady 7.01 V" in s
     assert "0.0292 L/min per valve and the yield 38.0% (q_null_loop_lpm" in s and "q_null_lpm_at_1mm" in s
-    assert "from the drive alone it reads 0.0485 L/min (an upper estimate, q_null_drive_lpm)" in s
-    assert "upper estimate" not in _drive_sentence({**loop, "V_offset_null_V": 0.0})
+    assert "from the drive and the offset alone it reads 0.0485 L/min (q_null_drive_lpm)" in s
+    assert "upper estimate" not in s  # the loop's figure may lie above the drive's
+    assert "compensation" not in _drive_sentence({**loop, "V_offset_null_V": 0.0})

@@ -15,7 +15,7 @@ remnant, ``q_null_drive_lpm``, is the figure to compare with the full model's
 ``q_null_lpm_at_<drive_test>``.
 The comparison is tested in ``tests/physics/test_simplified_null_leakage.py``. A controller
 with dead-band compensation holds a standing offset at null that pushes the valve open too;
-the balance adds it (``V_offset_null_V``), and the figure is then an upper estimate, since the
+the balance adds it (``V_offset_null_V``), and the figure then mostly reads high, since the
 full model's loop moves at null and unwinds part of the remnant.
 
 What decides the null leakage of a compensated design is the bender state the loop leaves
@@ -49,6 +49,7 @@ __all__ = [
     "drive_swing",
     "drive_columns",
     "loop_null_leakage",
+    "loop_remnant_voltage",
     "null_window_state",
 ]
 
@@ -110,8 +111,12 @@ def null_window_state(history, window=NULL_WINDOW_S):
     """(V_l, V_r) [V]: V_amp - n of each bender (eq 23: the bender force is K_dv (V_amp - n))
     over the last ``window`` [s] of a stored history (the columns ``t_ms``, ``V_amp_l_V``,
     ``n_l_V``, ``V_amp_r_V``, ``n_r_V`` of ``histories/<key>.npz``): the state a step test's
-    loop leaves at null."""
+    loop leaves at null. The full model's null window of the last repeat is the last
+    min(:data:`NULL_WINDOW_S`, zero time) of the test: pass that as ``window``. ValueError for
+    an empty history, KeyError for a missing column."""
     t = np.asarray(history["t_ms"], dtype=float) / F["ms"]
+    if not t.size:
+        raise ValueError("an empty history has no null window")
     w = t >= t[-1] - window
     return tuple(
         np.asarray(history[f"V_amp_{s}_V"], dtype=float)[w] - np.asarray(history[f"n_{s}_V"], dtype=float)[w]
@@ -120,10 +125,11 @@ def null_window_state(history, window=NULL_WINDOW_S):
 
 
 def _balance(stage, bender, A_r0, d, x0, x_max, V):
-    """(x_null [m], q_null [m^3/s]) of the static balance with the bender force K_dv V, V >= 0
-    pushing the valve open (arrays broadcast with V)."""
+    """(x_null [m], q_null [m^3/s]) of the static balance with the bender force K_dv V of eq
+    (23), K_dv = F_b,max / V_max of the bender as the full model has it: V > 0 pushes the valve
+    open, V < 0 holds it down (arrays broadcast with V)."""
     op, oil = stage.operating_point, stage.oil
-    F_b = bender.F_b_max / stage.drive_voltage * np.maximum(np.asarray(V, dtype=float), 0.0)
+    F_b = bender.F_b_max / bender.V_max * np.asarray(V, dtype=float)
     return sm.null_float_eq11_14_18(
         A_r0,
         d,
@@ -144,22 +150,22 @@ def loop_null_leakage(stage, bender, A_r0, d, x0, V_l, V_r, refinements=4) -> tu
     """(q_null [m^3/s], x_null [m], V_eq [V]) per valve at the bender state a loop left at null.
 
     ``V_l``, ``V_r``: V_amp - n [V] of each bender over the null window (samples,
-    :func:`null_window_state`); positive pushes its valve open (eq 23), negative holds it
-    down (taken as 0: the seat takes it). The static balance of
-    :func:`explorer.physics.simplified.null_float_eq11_14_18` (eqs 11, 14, 16-18) at each
-    sample, averaged, quasi-statically: the loop's hold ripple makes a valve near lift-off lift
-    and reseat within the window, and the balance at the mean state misses that (on the paper
-    study, by up to 25 % of the leakage; averaged, within 5 %). The valve that leaks more
-    counts, as in the full model's ``q_null_lpm`` (of two that leak alike, the one nearer
-    lift-off). ``V_eq``: the steady voltage at which the balance leaks that mean, found between
-    the side's extremes on a 65-point grid refined ``refinements`` times (the leakage is
-    non-decreasing in V; 4 resolve 1e-7 of the range); the side's mean state where the valve
-    never lifts. A_r0 [m^2], d [m], x0 [m]; ``bender`` with ``F_b_max``, ``k_rb``, ``L_max``.
-    NaN for empty or non-finite windows."""
+    :func:`null_window_state`); positive pushes its valve open, negative holds it down (eq 23,
+    the force K_dv (V_amp - n) with the bender's own K_dv = F_b,max / V_max). The static
+    balance of :func:`explorer.physics.simplified.null_float_eq11_14_18` (eqs 11, 14, 16-18) at
+    each sample, averaged, quasi-statically: the loop's hold ripple makes a valve near lift-off
+    lift and reseat within the window, and the balance at the mean state misses that (on the
+    paper study, by up to 25 % of the leakage; averaged, within 5 %). The valve that leaks more
+    counts, as in the full model's ``q_null_lpm`` (of two that leak alike, the one whose mean
+    state is nearer lift-off). ``V_eq``: the steady voltage at which the balance leaks that mean,
+    found between the side's extremes on a 65-point grid refined ``refinements`` times (the
+    leakage is non-decreasing in V; 4 resolve 1e-7 of the range); the side's mean state where the
+    valve never lifts. A_r0 [m^2], d [m], x0 [m]; ``bender`` with ``F_b_max``, ``V_max``,
+    ``k_rb``, ``L_max``. NaN for empty or non-finite windows."""
     x_max = float(evaluate_arrays(stage, A_r0, d, bender.L_max, bender.F_b_max, bender.k_rb, x0)["x_max"])
     best, key = (math.nan, math.nan, math.nan), None
     for V in (V_l, V_r):
-        V = np.maximum(np.asarray(V, dtype=float), 0.0)
+        V = np.asarray(V, dtype=float)
         if not V.size or not np.isfinite(V).all():
             continue
         x, q = _balance(stage, bender, A_r0, d, x0, x_max, V)
@@ -181,6 +187,16 @@ def loop_null_leakage(stage, bender, A_r0, d, x0, V_l, V_r, refinements=4) -> tu
     return best
 
 
+def loop_remnant_voltage(stage, bender, V_eq) -> float:
+    """The ranking's remnant voltage (:attr:`explorer.physics.constraints.Stage.remnant_voltage`,
+    a force F_b,max |n| / V_drive that always pushes open) that carries the bender force of the
+    steady ``V_eq`` [V] of :func:`loop_null_leakage` into the yield's samples: V_eq scaled from the
+    bender's V_max to the stage's drive voltage. A negative V_eq (a valve that floats with no
+    bender force, which the loop holds down) is taken as 0: its samples then leak at most as
+    much as with no bender force."""
+    return max(float(V_eq), 0.0) * stage.drive_voltage / bender.V_max
+
+
 def drive_columns(study, confirmed, offsets=None, null_state=None):
     """``confirmed`` (one row per confirmed design: ``bender``, ``A_r0_mm2``, ``d_mm``,
     ``x0_mm`` and the full model's ``V_amp_max_V_at_<test>``) with :data:`DRIVE_COLUMNS` added
@@ -193,11 +209,11 @@ def drive_columns(study, confirmed, offsets=None, null_state=None):
     :meth:`explorer.physics.transient.system.TransientSystem.compensation_offset`; absent: 0).
     The offset pushes the valve open as the remnant does (eq 23: K_dv (V_amp - n)), so the balance
     takes |n| + offset. With compensation the full model's loop moves at null and leaks less than
-    that: the figure is then an upper estimate (``docs/model.md``).
+    that: the figure then mostly reads high (``docs/model.md``).
 
     ``null_state``: (row, drive test label) -> (V_l, V_r) [V] of :func:`null_window_state`
     from that test's history, or None; with it, the loop's columns of :func:`loop_null_leakage`
-    (NaN where it returns None)."""
+    where the drive test is a step test (NaN where it returns None, or after a sine)."""
     if confirmed is None or not len(confirmed):
         return confirmed
     out = confirmed.copy()
@@ -227,7 +243,9 @@ def drive_columns(study, confirmed, offsets=None, null_state=None):
         cols["V_offset_null_V"][i] = off
         cols["q_null_drive_lpm"][i] = float(o["q_null"]) * F["lpm"]
         cols["x_null_drive_um"][i] = float(o["x_null"]) * F["um"]
-        state = null_state(row, label) if null_state is not None else None
+        # a step test's (its null window is the full model's q_null's; a sine may end off null)
+        is_step = _STEP + label in row.keys()
+        state = null_state(row, label) if null_state is not None and is_step else None
         if state is not None:
             q, x, v_eq = loop_null_leakage(
                 study.stage(),

@@ -205,7 +205,6 @@ def _drive_sentence(best) -> str | None:
         f"remnant of {_f(best.get('remnant_drive_V'), '.2g')} V"
     )
     if ql is not None and vl is not None:
-        est = "an upper estimate, " if off > 0 else ""
         return (
             head
             + (
@@ -216,8 +215,8 @@ def _drive_sentence(best) -> str | None:
             + f". At the bender state its loop left at null (which leaks as a steady {_sig(vl)} V at the "
             f"bender would), the simplified null leakage is {_sig(ql)} L/min per valve"
             + (f" and the yield {_pct(yd)}" if yd is not None else "")
-            + f" (q_null_loop_lpm{compare}; yield_drive); from the drive alone it reads {_sig(qd)} "
-            f"L/min ({est}q_null_drive_lpm)."
+            + f" (q_null_loop_lpm{compare}; yield_drive); from the drive and the offset alone it reads "
+            f"{_sig(qd)} L/min (q_null_drive_lpm)."
         )
     held = (
         f"; its controller's dead-band compensation holds {_sig(off)} V at null on top of it, and with "
