@@ -26,7 +26,9 @@ sample by sample over the null window (:data:`NULL_WINDOW_S`, that of the full m
 ``q_null_lpm``), and averages: ``q_null_loop_lpm``, with ``V_null_loop_V``, the steady bender
 voltage that leaks as much, which the yield's samples then take (``yield_drive``). On the paper
 study's 27 confirmed designs this is within 5 % of the full model's null leakage after the
-drive test, where the drive figure reads up to 2.7 times it.
+drive test, where the drive figure reads up to 2.7 times it. A loop that hunts at null (the
+spool's ``X_null_ripple_um`` above about 10 µm) moves the valve too fast for a static balance,
+which then reads low (10-14 % at 15-68 µm of ripple on a 6 mm, 350 bar stage).
 
 Pure: a study and a confirmation table in (and, for the loop's columns, a function that
 returns a design's bender state at null), the table with :data:`DRIVE_COLUMNS` out.
