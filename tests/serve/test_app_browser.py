@@ -132,6 +132,8 @@ def test_the_page_through_every_step(server, capsys):
             # the redraw after a change, timed in the page: median of five changes <= 100 ms
             took = []
             for i, d in enumerate((0.9, 1.05, 0.95, 1.1, 0.85, 1.0)):
+                # the map's plot may be mid-redraw after the last change: arm once it is in the page
+                page.wait_for_function("document.querySelector('#map .js-plotly-plot') !== null")
                 page.evaluate(_ARM)
                 _set_field(page, "d", f"{d}")
                 page.wait_for_function(
