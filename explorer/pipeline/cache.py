@@ -16,10 +16,11 @@ from explorer.core.io import write_bytes_atomic, write_text_atomic
 __all__ = ["Cache", "load_history"]
 
 
-def load_history(path):
-    """A stored time history (``histories/<key>.npz``) as a pandas DataFrame."""
+def load_history(path, columns=None):
+    """A stored time history (``histories/<key>.npz``) as a pandas DataFrame: every column, or
+    only ``columns`` (names; the others are not read). KeyError for a column it lacks."""
     with np.load(path, allow_pickle=False) as data:
-        return pd.DataFrame({name: data[name] for name in data.files})
+        return pd.DataFrame({name: data[name] for name in (data.files if columns is None else columns)})
 
 
 class Cache:

@@ -12,14 +12,18 @@ from __future__ import annotations
 import zipfile
 from dataclasses import dataclass
 
-import numpy as np
-
-from explorer.analysis.designs.drive_remnant import NULL_WINDOW_S, drive_columns, null_window_state
+from explorer.analysis.designs.drive_remnant import (
+    NULL_STATE_COLUMNS,
+    NULL_WINDOW_S,
+    drive_columns,
+    null_window_state,
+)
 from explorer.analysis.optimise import optimise
 from explorer.analysis.search import YieldModel, answer, attach_answer, outcome_from_runs, run_search
 from explorer.analysis.survey.study_survey import run_study
 from explorer.core.io import dumps, write_csv_atomic, write_text_atomic
 from explorer.inputs.study import resolved_study_json
+from explorer.pipeline.cache import load_history
 from explorer.pipeline.confirmation import confirm, confirm_verdicts, final_ranking
 from explorer.pipeline.controllers import (
     add_band_columns,
@@ -336,8 +340,7 @@ def _stored_null_state(out, window):
         if not isinstance(name, str) or not name:
             return None
         try:
-            with np.load(out / name, allow_pickle=False) as data:
-                return null_window_state(data, window)
+            return null_window_state(load_history(out / name, NULL_STATE_COLUMNS), window)
         except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile):
             return None
 

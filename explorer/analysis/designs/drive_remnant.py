@@ -47,6 +47,7 @@ from explorer.physics.constraints import evaluate_arrays
 
 __all__ = [
     "DRIVE_COLUMNS",
+    "NULL_STATE_COLUMNS",
     "NULL_WINDOW_S",
     "drive_swing",
     "drive_columns",
@@ -59,6 +60,9 @@ __all__ = [
 #: averages its null leakage (``average_time`` of
 #: :func:`explorer.physics.transient.metrics.step_metrics`)
 NULL_WINDOW_S = 5e-3
+
+#: the columns of a stored history that :func:`null_window_state` reads
+NULL_STATE_COLUMNS = ("t_ms", "V_amp_l_V", "n_l_V", "V_amp_r_V", "n_r_V")
 
 #: the columns :func:`drive_columns` adds: the step test whose drive counts and its largest
 #: amplifier voltage [V], the remnant |n| of eq (24) that drive leaves [V], the controller's
