@@ -136,7 +136,13 @@ class Stage:
 
     def null_state(self, A_r0, d, k_rb, x0, F_b_max, x_max):
         """Opening x_null [m] and leakage q_null [m^3/s] per valve at null, seated or floating:
-        :func:`explorer.physics.simplified.null_float_eq11_14_18` with the remnant force."""
+        :meth:`null_balance` with the remnant force."""
+        return self.null_balance(A_r0, d, k_rb, x0, self.F_remnant(F_b_max), x_max)
+
+    def null_balance(self, A_r0, d, k_rb, x0, F_b, x_max):
+        """Opening x_null [m] and leakage q_null [m^3/s] per valve at null under a bender force
+        F_b [N] (> 0 pushes the valve open, < 0 holds it down; broadcasts):
+        :func:`explorer.physics.simplified.null_float_eq11_14_18` at this stage."""
         op, oil = self.operating_point, self.oil
         return sm.null_float_eq11_14_18(
             A_r0,
@@ -144,7 +150,7 @@ class Stage:
             self.roughness,
             k_rb,
             x0,
-            self.F_remnant(F_b_max),
+            F_b,
             x_max,
             op.supply_pressure,
             op.tank_pressure,

@@ -42,7 +42,6 @@ import math
 import numpy as np
 
 from explorer.core.units import DISPLAY_FACTOR as F
-from explorer.physics import simplified as sm
 from explorer.physics.constraints import evaluate_arrays
 
 __all__ = [
@@ -131,24 +130,12 @@ def null_window_state(history, window=NULL_WINDOW_S):
 
 
 def _balance(stage, bender, A_r0, d, x0, x_max, V):
-    """(x_null [m], q_null [m^3/s]) of the static balance with the bender force K_dv V of eq
-    (23), K_dv = F_b,max / V_max of the bender as the full model has it: V > 0 pushes the valve
-    open, V < 0 holds it down (arrays broadcast with V)."""
-    op, oil = stage.operating_point, stage.oil
-    F_b = bender.F_b_max / bender.V_max * np.asarray(V, dtype=float)
-    return sm.null_float_eq11_14_18(
-        A_r0,
-        d,
-        stage.roughness,
-        bender.k_rb,
-        x0,
-        F_b,
-        x_max,
-        op.supply_pressure,
-        op.tank_pressure,
-        oil.density,
-        oil.discharge_coefficient,
-        stage.bore_exponent,
+    """(x_null [m], q_null [m^3/s]) of the stage's static balance
+    (:meth:`~explorer.physics.constraints.Stage.null_balance`) with the bender force K_dv V of
+    eq (23), K_dv = F_b,max / V_max of the bender as the full model has it: V > 0 pushes the
+    valve open, V < 0 holds it down (arrays broadcast with V)."""
+    return stage.null_balance(
+        A_r0, d, bender.k_rb, x0, bender.F_b_max / bender.V_max * np.asarray(V, dtype=float), x_max
     )
 
 
@@ -175,12 +162,12 @@ def loop_null_leakage(stage, bender, A_r0, d, x0, V_l, V_r, refinements=4) -> tu
         if not V.size or not np.isfinite(V).all():
             continue
         x, q = _balance(stage, bender, A_r0, d, x0, x_max, V)
-        q_mean, x_mean = float(np.mean(q)), float(np.mean(x))
-        if key is not None and (q_mean, float(np.mean(V))) <= key:
+        q_mean, x_mean, v_mean = float(np.mean(q)), float(np.mean(x)), float(np.mean(V))
+        if key is not None and (q_mean, v_mean) <= key:
             continue
-        key = (q_mean, float(np.mean(V)))
+        key = (q_mean, v_mean)
         if not (x > 0.0).any():
-            v_eq = float(np.mean(V))  # seated throughout: the mean state, seated too
+            v_eq = v_mean  # seated throughout: the mean state, seated too
         else:
             lo, hi = float(V.min()), float(V.max())
             for _ in range(refinements):
