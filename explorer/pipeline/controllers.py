@@ -8,6 +8,9 @@
   one design, or a dask backend: the tuning's own batches are short); each design's result is
   cached in ``cache/tuning/<key>.json`` (key: the design, the tests, the requirements, the
   tuning settings and the code).
+* :func:`stream_round`: a search round on the loky pool, streamed: each design's tests and band
+  runs queued as soon as its own tuning is known, its band assembled as its last run arrives;
+  the same records, stored in the same places, as the stages one after the other.
 * :func:`band_results`: with ``[unknowns] enabled`` every confirmed design's tests also run at
   the Sobol sample of the unknowns (:mod:`explorer.analysis.control.bands`); the nominal point is the
   confirmation's own run. Runs cached in ``cache/bands/<key>.json``.
@@ -22,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import queue
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,13 +45,15 @@ from explorer.inputs.study.tests import WORST_SUFFIX
 from explorer.physics.transient import StepTest
 from explorer.physics.unknowns import apply_unknowns, compensation_unknowns, nominal_values
 from explorer.pipeline.checks import checked_metric
-from explorer.pipeline.executors import band_one
+from explorer.pipeline.executors import _run_one, band_one
 from explorer.pipeline.progress import Progress
 from explorer.pipeline.scheduling import stoppable_batches
 from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
 
 __all__ = [
     "tune_tasks",
+    "stream_round",
+    "StreamedRound",
     "band_results",
     "band_simulations",
     "add_tuning_columns",
@@ -195,21 +201,59 @@ def tune_tasks(
     resolved ``[tests]``; ``requirements``: those in force. With ``[tuning] mode = "fixed"``
     the tasks are returned as they are and each record says so. ``progress``: a bar of the
     designs tuned, on a terminal."""
+    plan = _tuning_plan(study, tasks, tests, requirements, cache)
+    if plan.args is None:
+        return tasks, plan.records
+    todo, records = plan.todo, plan.records
+    if _parallel(backend, jobs, len(todo)):  # in order, each as it is done (for the bar)
+        outs = Parallel(n_jobs=jobs, backend="loky", return_as="generator", **loky_kwargs())(
+            delayed(_tune_one)(s, *plan.args) for _r, _k, s in todo
+        )
+    else:
+        outs = (_tune_one(s, *plan.args) for _r, _k, s in todo)
+    with Progress(len(todo), progress, label="tuning", unit="design") as bar:
+        for (rank, key, _s), rec in zip(todo, outs):
+            records[rank] = plan.store(key, rec)
+            bar.step()
+    return _with_tuned_controllers(tasks, records), records
+
+
+@dataclass
+class _TuningPlan:
+    """The tuning of a batch of designs: ``records`` (rank -> record) of those known (cached,
+    or not tuned: mode "fixed", no step test), ``todo`` [(rank, key, system)] of those to tune
+    with ``_tune_one(system, *args)`` (``args`` None: none is tuned), ``folder`` of the records."""
+
+    records: dict
+    todo: list
+    args: tuple | None
+    folder: Path
+
+    def store(self, key: str, rec: dict) -> dict:
+        """Write a tuning's record to ``tuning/<key>.json`` (atomically) and return it."""
+        rec["mode"] = "auto"
+        self.folder.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(self.folder / f"{key}.json", json.dumps(rec, indent=1, allow_nan=True))
+        return rec
+
+
+def _tuning_plan(study, tasks: list[Task], tests, requirements, cache) -> _TuningPlan:
     tuning = study.tuning
     systems = _first_system(tasks)
+    folder = cache.dir / "tuning"
     if not tuning.auto:
-        return tasks, {rank: _fixed_record(s) for rank, s in systems.items()}
+        return _TuningPlan({rank: _fixed_record(s) for rank, s in systems.items()}, [], None, folder)
     spec = TuningSpec(**tuning.spec_kwargs())
     steps = step_tests(bench_tests(tests))
     if not steps:
-        return tasks, {
+        records = {
             rank: {"mode": "fixed", "success": False, "message": "no step test to tune on"}
             for rank in systems
         }
+        return _TuningPlan(records, [], None, folder)
     reqs = tuple(requirements)
     job = TuningJob(spec, tuple(steps), reqs)
     version = tuning_version()
-    folder = cache.dir / "tuning"
     records, todo = {}, []
     for rank, system in systems.items():
         key = task_key(system, job, version)
@@ -218,20 +262,143 @@ def tune_tasks(
             todo.append((rank, key, system))
         else:
             records[rank] = rec
-    if _parallel(backend, jobs, len(todo)):  # in order, each as it is done (for the bar)
-        outs = Parallel(n_jobs=jobs, backend="loky", return_as="generator", **loky_kwargs())(
-            delayed(_tune_one)(s, steps, reqs, spec) for _r, _k, s in todo
-        )
-    else:
-        outs = (_tune_one(s, steps, reqs, spec) for _r, _k, s in todo)
-    with Progress(len(todo), progress, label="tuning", unit="design") as bar:
-        for (rank, key, _s), rec in zip(todo, outs):
-            rec["mode"] = "auto"
-            folder.mkdir(parents=True, exist_ok=True)
-            write_text_atomic(folder / f"{key}.json", json.dumps(rec, indent=1, allow_nan=True))
-            records[rank] = rec
-            bar.step()
-    return _with_tuned_controllers(tasks, records), records
+    return _TuningPlan(records, todo, (steps, reqs, spec), folder)
+
+
+@dataclass
+class StreamedRound:
+    """What :func:`stream_round` made: ``tasks`` (the round's and ``beside``'s, with their tuned
+    controllers), ``tuned`` (rank -> tuning record), ``results`` (key -> simulation record of the
+    round's tasks), ``band_records`` (key -> band run record) and ``bands`` (rank ->
+    :class:`explorer.analysis.control.bands.BandResult` of each of the round's designs; empty
+    when ``[unknowns]`` is disabled)."""
+
+    tasks: list
+    tuned: dict
+    results: dict
+    band_records: dict
+    bands: dict
+
+
+def stream_round(
+    study,
+    tasks: list[Task],
+    tests,
+    requirements,
+    cache,
+    executor,
+    *,
+    beside: list[Task] = (),
+    progress: bool | None = None,
+) -> StreamedRound:
+    """A search round on a pool, streamed: each design's tuning first, then, as each tuning
+    arrives, that design's tests and band runs, all in the pool's one queue (behind the tunings
+    still waiting), so that no worker idles while the slowest tuning finishes; and each design's
+    band assembled here as soon as its last run arrives, while the pool runs the others'.
+
+    The records are those of :func:`tune_tasks`, :func:`explorer.pipeline.executors.run_tasks`
+    and :func:`band_simulations` run in turn (each call is the same function of the same
+    arguments), stored where they store them, each the moment it arrives, so that those stages
+    (a rerun, a resumed run) read them back; each band is :func:`band_results` of its design.
+
+    ``executor()``: the pool as a ``concurrent.futures`` executor, asked for only when there is
+    something to run. ``beside``: tasks of other designs tuned in the same queue, not run. A
+    call that raises, or Ctrl-C, cancels what has not started and raises."""
+    every = list(tasks) + list(beside)
+    plan = _tuning_plan(study, every, tests, requirements, cache)
+    records = plan.records
+    tuning = plan.args is not None  # else the tasks keep their controllers, as tune_tasks returns them
+    run_ranks = list(dict.fromkeys(t.rank for t in tasks))
+    by_rank = {r: [t for t in tasks if t.rank == r] for r in run_ranks}
+    out = StreamedRound([], records, {}, {}, {})
+    band_dir = cache.dir / "bands"
+    pending: dict = {}
+    pool: list = []
+    left: dict = {}  # rank -> runs of the design not yet stored
+    designs: dict = {}  # rank -> the design's tasks with its controller
+
+    arrivals: queue.SimpleQueue = queue.SimpleQueue()  # each future as it is done
+
+    def submit(fn, *args, what):
+        if not pool:
+            pool.append(executor())
+        fut = pool[0].submit(fn, *args)
+        pending[fut] = what
+        fut.add_done_callback(arrivals.put)
+
+    def controlled(ts, rank):
+        return _with_tuned_controllers(ts, {rank: records[rank]}) if tuning else list(ts)
+
+    def follow(rank):
+        """The design's tests and band runs, once its controller is known."""
+        design = designs[rank] = controlled(by_rank[rank], rank)
+        left[rank] = 0
+        for t in design:
+            rec = cache.get(t.key)
+            if rec is not None:
+                out.results[t.key] = rec
+                bar.step()
+            else:
+                submit(_run_one, t, cache.hist, what=("run", rank, t))
+                left[rank] += 1
+        if study.unknowns.enabled:
+            for it in _band_plan(study, design, tests, {rank: records[rank]})[3]:
+                rec = _read(band_dir / f"{it.key}.json")
+                if rec is not None:
+                    out.band_records[it.key] = rec
+                    bar.step()
+                else:
+                    submit(band_one, it.system, it.test, what=("band", rank, it))
+                    left[rank] += 1
+        arrived(rank, 0)
+
+    def arrived(rank, n=1):
+        left[rank] -= n
+        bar.step(n)
+        if left[rank] == 0 and study.unknowns.enabled:  # the design's last run: its band, here
+            got = band_results(
+                study, designs[rank], out.results, tests, cache, {rank: records[rank]}, known=out.band_records
+            )
+            out.bands[rank] = got[rank]
+
+    per_design = len(bench_tests(tests)) * (1 + (study.unknowns.samples if study.unknowns.enabled else 0))
+    bar = Progress(len(plan.todo) + per_design * len(run_ranks), progress, label="search round")
+    try:
+        for rank, key, system in plan.todo:
+            submit(_tune_one, system, *plan.args, what=("tune", rank, key))
+        for rank in run_ranks:
+            if rank in records:
+                follow(rank)
+        while pending:
+            try:
+                fut = arrivals.get(timeout=0.5)  # a timeout: Ctrl-C is seen while waiting
+            except queue.Empty:
+                continue
+            kind, rank, item = pending.pop(fut)
+            value = fut.result()  # a bug in a call raises here
+            if kind == "tune":
+                records[rank] = plan.store(item, value)
+                bar.step()
+                if rank in by_rank:
+                    follow(rank)
+                continue
+            if kind == "run":
+                key, rec = value
+                meta = {"rank": item.rank, "test": item.label, "design": item.system.bender.name}
+                out.results[key] = cache.put(key, rec, meta)
+            else:
+                band_dir.mkdir(parents=True, exist_ok=True)
+                write_text_atomic(band_dir / f"{item.key}.json", json.dumps(value, allow_nan=True))
+                out.band_records[item.key] = value
+            arrived(rank)
+    except BaseException:
+        for fut in pending:
+            fut.cancel()  # what has not started; what runs ends in its worker, unstored
+        raise
+    finally:
+        bar.close()
+    out.tasks = _with_tuned_controllers(every, records) if tuning else every
+    return out
 
 
 def _fixed_record(system) -> dict:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import tempfile
 import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,16 @@ from explorer.pipeline.progress import Progress
 from explorer.pipeline.scheduling import Background, stoppable_batches
 from explorer.pipeline.tasks import Task, simulate_task
 
-__all__ = ["run_tasks", "runs_in_process", "band_one", "warm_worker", "prewarm"]
+__all__ = [
+    "run_tasks",
+    "runs_in_process",
+    "band_one",
+    "warm_worker",
+    "prewarm",
+    "pool_map",
+    "loky_executor",
+    "NoExecutor",
+]
 
 
 def _run_one(task: Task, hist_dir: Path | None = None):
@@ -178,6 +188,43 @@ def warm_worker() -> int:
         if lock is not None:
             lock.release()
     return os.getpid()
+
+
+def pool_map(backend: str, jobs: int):
+    """A ``map(fn, *iterables)`` (a list, in order) on the run's loky pool, for work of this
+    process that splits into independent calls (the search's surrogate fits, between rounds,
+    while the pool is idle); the builtin ``map`` for every other backend or one job. The
+    results are those of ``map``: each call is the same function of the same arguments."""
+    if backend != "loky" or jobs < 2:
+        return map
+
+    def on_pool(fn, *iterables):
+        args = list(zip(*iterables))
+        if len(args) < 2:
+            return [fn(*a) for a in args]
+        return Parallel(n_jobs=jobs, backend="loky", **loky_kwargs())(delayed(fn)(*a) for a in args)
+
+    return on_pool
+
+
+class NoExecutor(RuntimeError):
+    """joblib does not expose its loky pool as an executor (another joblib than the one this was
+    written against): the caller runs its work through joblib calls instead."""
+
+
+@contextmanager
+def loky_executor(jobs: int):
+    """The run's loky pool as a ``concurrent.futures`` executor (``submit``, futures), for work
+    whose next calls depend on the results of earlier ones (a search round: a design's runs
+    once its tuning is known). It is the reusable pool every joblib call of the run shares,
+    opened through a joblib call with the same arguments, so that neither restarts it; the
+    workers and what they have loaded stay. Raises :class:`NoExecutor` when joblib does not
+    expose it (its backend's ``_workers``, present in joblib 1.3 to 1.6)."""
+    with Parallel(n_jobs=jobs, backend="loky", **loky_kwargs()) as parallel:
+        executor = getattr(getattr(parallel, "_backend", None), "_workers", None)
+        if executor is None or not callable(getattr(executor, "submit", None)):
+            raise NoExecutor("joblib's loky backend has no executor to submit to")
+        yield executor
 
 
 def prewarm(backend: str, jobs: int) -> Background | None:

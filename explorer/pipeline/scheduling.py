@@ -14,6 +14,11 @@ first, in the same order. Two rules keep it safe, and :mod:`explorer.pipeline.ru
 * this process never starts a pool while the background holds one: work here is serial until
   :meth:`Background.second` has returned.
 
+The closed loop's rounds come before the background, and use the pool from this process:
+on loky a round is streamed (:func:`explorer.pipeline.controllers.stream_round`, through
+:func:`explorer.pipeline.executors.loky_executor`), and the surrogate's fits between rounds are
+mapped on it (:func:`explorer.pipeline.executors.pool_map`); nothing else holds the pool then.
+
 Ctrl-C sets the run's stop event: the background starts no further batch of
 :data:`STOP_CHUNK` simulations (aborting a joblib batch from another thread races its callbacks,
 which print tracebacks), and the run waits for the batch in flight.

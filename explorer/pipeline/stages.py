@@ -10,6 +10,7 @@ runs here, serially while the background holds the pool.
 from __future__ import annotations
 
 import zipfile
+from contextlib import ExitStack
 from dataclasses import dataclass
 
 from explorer.analysis.designs.drive_remnant import (
@@ -26,16 +27,18 @@ from explorer.inputs.study import resolved_study_json
 from explorer.pipeline.cache import load_history
 from explorer.pipeline.confirmation import confirm, confirm_verdicts, final_ranking
 from explorer.pipeline.controllers import (
+    StreamedRound,
     add_band_columns,
     add_tuning_columns,
     band_results,
     band_simulations,
     bands_table,
     robust_verdicts,
+    stream_round,
     tune_tasks,
 )
 from explorer.pipeline.datasheets import run_datasheets
-from explorer.pipeline.executors import prewarm, run_tasks
+from explorer.pipeline.executors import NoExecutor, loky_executor, pool_map, prewarm, run_tasks
 from explorer.pipeline.memo import cached_optimise, surrogate_memo
 from explorer.pipeline.robustness import robust_stage
 from explorer.pipeline.run_context import Answer, Bands, Confirmation, Optimum, Plan, RunContext, Survey
@@ -172,6 +175,7 @@ def search_stage(ctx: RunContext, survey: Survey) -> tuple[Plan, object]:
         cost_estimate=cost,
         log=ctx.say,
         memo=surrogate_memo(ctx.out / "cache"),
+        map_fn=pool_map(ctx.backend, ctx.jobs),
     )
     if robust is not None:  # the recommendation is made from every design the search confirmed
         confirmed = [int(r) for rd in result.rounds for r in rd.ranks]
@@ -189,27 +193,12 @@ def _evaluate_round(ctx: RunContext, rows, done: Plan, beside=()) -> list:
     study = ctx.study
     ctx.say(f"search: {len(rows)} designs through the full model ...")
     tasks = build_tasks(study, rows, ctx.tests, len(rows))
-    with ctx.timed("tuning_s"):
-        both, tuned = _tune(ctx, tasks + list(beside))
+    # on the pool, each design's runs as soon as its tuning is known; else stage by stage
+    made = _stream_round(ctx, tasks, list(beside)) or _staged_round(ctx, tasks, list(beside))
     ranks = {t.rank for t in tasks}
-    tasks = both[: len(tasks)]
-    tuned = {r: rec for r, rec in tuned.items() if r in ranks}
-    kw = dict(backend=ctx.backend, jobs=ctx.jobs)
-    with ctx.timed("simulations_s"):
-        results = run_tasks(
-            tasks,
-            ctx.cache,
-            **kw,
-            scheduler=ctx.scheduler,
-            progress=ctx.progress,
-            min_parallel=ctx.min_parallel,
-            stop=ctx.stop,
-        )
-    with ctx.timed("bands_pool_s"):
-        known = band_simulations(
-            study, tasks, ctx.tests, ctx.cache, tuned, **kw, stop=ctx.stop, progress=ctx.progress
-        )
-        bands = band_results(study, tasks, results, ctx.tests, ctx.cache, tuned, **kw, known=known)
+    tasks = made.tasks[: len(tasks)]
+    tuned = {r: rec for r, rec in made.tuned.items() if r in ranks}
+    results, bands = made.results, made.bands
     done.tasks += tasks
     done.tuned.update(tuned)
     samples = study.unknowns.samples if study.unknowns.enabled else 0
@@ -229,6 +218,54 @@ def _evaluate_round(ctx: RunContext, rows, done: Plan, beside=()) -> list:
             )
         )
     return outcomes
+
+
+def _staged_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound:
+    """A search round stage by stage: the tuning of every design (and ``beside``'s), then the
+    tests, then the band runs, each stage on the run's backend."""
+    kw = dict(backend=ctx.backend, jobs=ctx.jobs)
+    with ctx.timed("tuning_s"):
+        both, tuned = _tune(ctx, tasks + beside)
+    mine = both[: len(tasks)]
+    with ctx.timed("simulations_s"):
+        results = run_tasks(
+            mine,
+            ctx.cache,
+            **kw,
+            scheduler=ctx.scheduler,
+            progress=ctx.progress,
+            min_parallel=ctx.min_parallel,
+            stop=ctx.stop,
+        )
+    with ctx.timed("bands_pool_s"):
+        known = band_simulations(
+            ctx.study, mine, ctx.tests, ctx.cache, tuned, **kw, stop=ctx.stop, progress=ctx.progress
+        )
+        bands = band_results(ctx.study, mine, results, ctx.tests, ctx.cache, tuned, **kw, known=known)
+    return StreamedRound(both, tuned, results, known, bands)
+
+
+def _stream_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound | None:
+    """:func:`explorer.pipeline.controllers.stream_round` of a search round on the run's loky
+    pool (two jobs or more); None where the round runs stage by stage instead (serial, dask,
+    one job, or a joblib that does not expose its pool), with the same records."""
+    if ctx.backend != "loky" or ctx.jobs < 2:
+        return None
+    with ExitStack() as stack:
+        try:
+            with ctx.timed("search_rounds_s"):
+                return stream_round(
+                    ctx.study,
+                    tasks,
+                    ctx.tests,
+                    ctx.requirements,
+                    ctx.cache,
+                    lambda: stack.enter_context(loky_executor(ctx.jobs)),
+                    beside=beside,
+                    progress=ctx.progress,
+                )
+        except NoExecutor:
+            return None  # raised before anything was submitted
 
 
 def pool_stage(ctx: RunContext, plan: Plan) -> PoolWork:

@@ -109,7 +109,7 @@ def test_a_rerun_reads_the_surrogate_fits_back_and_follows_the_same_path(tmp_pat
 
     from explorer.analysis.search import surrogate
 
-    def refuse(self, X, margins):
+    def refuse(self, X, margins, **kw):
         raise AssertionError("a rerun fitted the surrogate again")
 
     monkeypatch.setattr(surrogate.Surrogate, "fit", refuse)
@@ -159,3 +159,43 @@ def test_the_reference_designs_are_tuned_in_the_first_rounds_batch_and_once(tmp_
     assert res.search.simulations == sum(o.simulations for o in res.search.outcomes.values())
     spent = {r: res.tuned[r]["n_simulations"] for r in rounds}
     assert all(res.search.outcomes[r].simulations > spent[r] for r in rounds)
+
+
+def _tables_without_clocks(out) -> dict:
+    names = ["search.csv", "requirements.csv", "confirmed.csv", "bands.csv", "ranked.csv"]
+    got = {}
+    for n in names:
+        t = pd.read_csv(out / n)
+        got[n] = t[[c for c in t.columns if not c.startswith(("wall_s", "time_s"))]]
+    return got
+
+
+@pytest.mark.slow
+def test_the_loop_on_the_pool_streams_its_rounds_and_answers_as_the_serial_loop(tmp_path):
+    """On loky each round is streamed (a design's tests and band runs start as soon as its own
+    tuning is known; its band is assembled while the pool runs the others'): the rounds, the
+    outcomes, the tables and the answer are the serial loop's, value for value."""
+    p = tmp_path / "pool.toml"
+    p.write_text(
+        SMALL_AUTO.replace('name = "small_auto"', 'name = "pool"').replace("top_k = 1", "top_k = 2")
+        + "[search]\nbudget = 150\nround_size = 2\n"
+    )
+    study = explorer.load_study(p)
+    runs = {
+        backend: run_pipeline(
+            study, tmp_path / backend, backend=backend, jobs=2, report=False, progress=False
+        )
+        for backend in ("serial", "loky")
+    }
+    assert "search_rounds_s" in runs["loky"].timings  # streamed on the pool
+    assert "search_rounds_s" not in runs["serial"].timings  # stage by stage
+    s, lk = runs["serial"].search, runs["loky"].search
+    assert s.n_rounds >= 2 and [rd.ranks for rd in lk.rounds] == [rd.ranks for rd in s.rounds]
+    assert lk.simulations == s.simulations and lk.passing == s.passing and lk.stop == s.stop
+    a, b = _tables_without_clocks(tmp_path / "serial"), _tables_without_clocks(tmp_path / "loky")
+    for name in a:
+        pd.testing.assert_frame_equal(a[name], b[name], obj=name)
+    rec = {k: json.loads((tmp_path / k / "recommendation.json").read_text()) for k in runs}
+    assert rec["loky"]["status"] == rec["serial"]["status"]
+    assert rec["loky"]["design"] == rec["serial"]["design"]
+    assert rec["loky"]["trade_offs"] == rec["serial"]["trade_offs"]

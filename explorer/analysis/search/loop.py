@@ -212,6 +212,7 @@ def run_search(
     features: Iterable[str] | None = None,
     log: Callable[[str], None] | None = None,
     memo: Callable | None = None,
+    map_fn: Callable = map,
 ) -> SearchResult:
     """Search the pool until ``top_k`` designs pass, or the budget is spent (see the module
     docstring).
@@ -236,6 +237,8 @@ def run_search(
     memo : ``memo(key, fit) -> Surrogate``: where the caller keeps the surrogate fits (``key`` a
         hash of the round's training data and settings; ``fit()`` fits), so that a rerun reads
         them back; None: every fit is made.
+    map_fn : ``map_fn(fn, *iterables)``, how a fit's independent models are fitted (``map``, or
+        a process pool's map: the same models; the workers are idle between two rounds).
     """
     requirements = tuple(requirements)
     if pool is None or not len(pool):
@@ -279,7 +282,7 @@ def run_search(
             idx = [position[r] for r in first if r in position][:n]
             p = np.full(len(pool), PRIOR_PROBABILITY)
         else:
-            model = _fit(res, requirements, X, surrogate, seed, position, memo)
+            model = _fit(res, requirements, X, surrogate, seed, position, memo, map_fn)
             idx, lp = _rank(model, X, yields, by_yield, available, n, Z, bender, min_separation)
             p = np.exp(lp)
         if res.n_rounds:
@@ -324,7 +327,7 @@ def _collect(outcomes: Iterable[Outcome], rows: pd.DataFrame) -> dict[int, Outco
     return got
 
 
-def _fit(res: SearchResult, requirements, X, kind, seed, position, memo=None) -> Surrogate | None:
+def _fit(res: SearchResult, requirements, X, kind, seed, position, memo=None, map_fn=map) -> Surrogate | None:
     """The surrogate fitted on every outcome so far, in the pool's order (not the arrival's);
     None with fewer than two. ``memo(key, fit)``: the caller's store of fits, keyed by a hash of
     the training data and the settings (None: always fit)."""
@@ -336,7 +339,7 @@ def _fit(res: SearchResult, requirements, X, kind, seed, position, memo=None) ->
     Xk = np.ascontiguousarray(X[idx], dtype=float)
 
     def fit():
-        return Surrogate(kind, seed).fit(Xk, M)
+        return Surrogate(kind, seed).fit(Xk, M, map_fn=map_fn)
 
     if memo is None:
         return fit()

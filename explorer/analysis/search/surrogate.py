@@ -55,6 +55,7 @@ one indicator column per bender.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 
@@ -186,6 +187,15 @@ class Surrogate:
             m.fit(X, y)
         return ("model", m)
 
+    def fit_margin(self, X, y):
+        """One margin's model, fitted on ``X`` and ``y`` (a margin per design) with one BLAS
+        thread: what :meth:`fit` maps over the margins (picklable: a process pool's map may run
+        it in a worker, and the fit is the same there)."""
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1):
+            return self._fit_one(np.asarray(X, dtype=float), y)
+
     def _predict_one(self, fitted, X):
         what, m = fitted
         if what == "trees":  # one multi-output forest: column j of its outputs
@@ -195,9 +205,13 @@ class Surrogate:
         return mu, np.maximum(sd, _SD_FLOOR)
 
     # ---- all of them -----------------------------------------------------------------------
-    def fit(self, X, margins) -> Surrogate:
+    def fit(self, X, margins, *, map_fn: Callable = map) -> Surrogate:
         """Fit on ``X`` (n, f) and ``margins`` (n, R); one BLAS thread (a shared machine runs
-        many-threaded BLAS ten times slower, and one thread sums in one order: the same fit)."""
+        many-threaded BLAS ten times slower, and one thread sums in one order: the same fit).
+
+        ``map_fn(fn, *iterables)``: how the Gaussian processes' margins (one model each,
+        independent) are fitted: ``map`` here, or a process pool's map (the same models, in
+        the same order)."""
         from threadpoolctl import threadpool_limits
 
         X = np.asarray(X, dtype=float)
@@ -205,16 +219,17 @@ class Surrogate:
         worst = M.min(axis=1) if M.shape[1] else np.zeros(len(X))
         # the requirements that have failed on some design so far (NaN: failed)
         cols = [j for j in range(M.shape[1]) if np.any(~(M[:, j] >= 0))]
-        with threadpool_limits(1):
-            if self.kind == "trees":
+        if self.kind == "trees":
+            with threadpool_limits(1):
                 Y = squash(np.column_stack([worst, *[M[:, j] for j in cols]]))
                 forest = self._model()
                 forest.fit(X, Y)
-                self._forest = forest
-                self.models = [(None, ("trees", 0))] + [(j, ("trees", k + 1)) for k, j in enumerate(cols)]
-            else:
-                self.models = [(None, self._fit_one(X, worst))]
-                self.models += [(j, self._fit_one(X, M[:, j])) for j in cols]
+            self._forest = forest
+            self.models = [(None, ("trees", 0))] + [(j, ("trees", k + 1)) for k, j in enumerate(cols)]
+        else:
+            ys = [worst] + [M[:, j] for j in cols]
+            fitted = list(map_fn(self.fit_margin, [X] * len(ys), ys))
+            self.models = list(zip([None, *cols], fitted))
         return self
 
     def _prepare(self, X):

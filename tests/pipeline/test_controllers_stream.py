@@ -1,0 +1,138 @@
+"""A search round streamed on a pool (explorer.pipeline.controllers.stream_round): each design's
+tests and band runs queued as soon as its tuning is known. The records are those of the round's
+stages run one after the other (tuning, tests, bands), stored where those stages store them, so
+that a rerun reads them back; a call that raises cancels what has not started."""
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
+
+import pytest
+from helpers.study_files import SMALL_AUTO, write
+
+import explorer
+from explorer.inputs.study.requirements import study_requirements
+from explorer.inputs.study.tests import resolve_tests
+from explorer.pipeline import Cache, build_tasks, controllers, run_tasks
+from explorer.pipeline.controllers import (
+    StreamedRound,
+    band_results,
+    band_simulations,
+    stream_round,
+    tune_tasks,
+)
+
+# two designs, each tuned, tested and banded: a round of the search in seconds
+TWO = SMALL_AUTO.replace("top_k = 1", "top_k = 2").replace("max_simulations = 20", "max_simulations = 12")
+
+
+def _without_clocks(rec):
+    """A record without what a clock decides (wall times), a NaN as the string "NaN" (a NaN read
+    back from a JSON file is another object, and NaN != NaN)."""
+    if isinstance(rec, dict):
+        return {k: _without_clocks(v) for k, v in rec.items() if "wall" not in str(k)}
+    if isinstance(rec, (list, tuple)):
+        return [_without_clocks(v) for v in rec]
+    if isinstance(rec, float) and math.isnan(rec):
+        return "NaN"
+    return rec
+
+
+@pytest.fixture
+def round_inputs(tmp_path):
+    study = explorer.load_study(write(tmp_path, TWO))
+    tests = resolve_tests(study)
+    ranked = explorer.run_study(study).ranked
+    tasks = build_tasks(study, ranked, tests, 2)
+    return study, tests, study_requirements(study, tests), tasks
+
+
+def _stages(study, tests, reqs, tasks, cache):
+    """The round stage by stage, in this process (the path a serial run takes)."""
+    tasks, tuned = tune_tasks(study, tasks, tests, reqs, cache)
+    results = run_tasks(tasks, cache, backend="serial", progress=False)
+    known = band_simulations(study, tasks, tests, cache, tuned)
+    bands = band_results(study, tasks, results, tests, cache, tuned, known=known)
+    return StreamedRound(tasks, tuned, results, known, bands)
+
+
+def _same_bands(a: dict, b: dict) -> bool:
+    """The same band of every metric of every design, value for value (NaN equal to NaN)."""
+    if a.keys() != b.keys():
+        return False
+    for rank in a:
+        fa, fb = a[rank].to_frame(), b[rank].to_frame()
+        if not fa.equals(fb):
+            return False
+    return True
+
+
+def _streamed(study, tests, reqs, tasks, cache, make=lambda: ThreadPoolExecutor(2)):
+    asked = []
+    with ExitStack() as stack:
+
+        def executor():
+            asked.append(1)
+            return stack.enter_context(make())
+
+        out = stream_round(study, tasks, tests, reqs, cache, executor, progress=False)
+    return out, len(asked)
+
+
+def test_a_streamed_round_makes_the_records_of_the_rounds_stages(tmp_path, round_inputs, monkeypatch):
+    study, tests, reqs, tasks = round_inputs
+    staged = _stages(study, tests, reqs, tasks, Cache(tmp_path / "staged"))
+    streamed, asked = _streamed(study, tests, reqs, tasks, Cache(tmp_path / "streamed"))
+    assert asked == 1
+    assert [t.key for t in streamed.tasks] == [t.key for t in staged.tasks]  # the same tuned controllers
+    assert _without_clocks(streamed.tuned) == _without_clocks(staged.tuned)
+    assert all(rec["mode"] == "auto" and rec["n_simulations"] > 0 for rec in streamed.tuned.values())
+    assert _without_clocks(streamed.results) == _without_clocks(staged.results)
+    assert len(streamed.results) == len(tasks) and all(r["success"] for r in streamed.results.values())
+    assert _without_clocks(streamed.band_records) == _without_clocks(staged.band_records)
+    assert len(streamed.band_records) == 2 * len(tasks)  # two samples of the unknowns per test
+    # each design's band, assembled as its last run arrived, is the stage's band of the round
+    assert len(streamed.bands) == 2 and _same_bands(streamed.bands, staged.bands)
+
+    # stored where the stages store them: the stages, run on the streamed cache, run nothing
+    def refuse(*a, **kw):
+        raise AssertionError("a stored tuning was run again")
+
+    monkeypatch.setattr(controllers, "_tune_one", refuse)
+    cache = Cache(tmp_path / "streamed")
+    again = _stages(study, tests, reqs, tasks, cache)
+    assert cache.puts == 0  # no simulation run again
+    assert _without_clocks(again.tuned) == _without_clocks(streamed.tuned)
+    assert _without_clocks(again.results) == _without_clocks(streamed.results)
+    assert _without_clocks(again.band_records) == _without_clocks(streamed.band_records)
+    assert _same_bands(again.bands, streamed.bands)
+
+
+def test_a_round_whose_records_are_all_stored_asks_for_no_pool(tmp_path, round_inputs):
+    study, tests, reqs, tasks = round_inputs
+    cache = Cache(tmp_path / "c")
+    staged = _stages(study, tests, reqs, tasks, cache)
+
+    def no_pool():
+        raise AssertionError("a pool was started for a round with nothing to run")
+
+    streamed, asked = _streamed(study, tests, reqs, tasks, cache, no_pool)
+    assert asked == 0
+    assert _without_clocks(streamed.results) == _without_clocks(staged.results)
+    assert _without_clocks(streamed.band_records) == _without_clocks(staged.band_records)
+    assert _same_bands(streamed.bands, staged.bands)
+
+
+def test_a_call_that_raises_cancels_the_rest_of_the_round(tmp_path, round_inputs, monkeypatch):
+    study, tests, reqs, tasks = round_inputs
+
+    def bug(*a, **kw):
+        raise RuntimeError("a bug in the tuning")
+
+    monkeypatch.setattr(controllers, "_tune_one", bug)
+    cache = Cache(tmp_path / "c")
+    with pytest.raises(RuntimeError, match="a bug in the tuning"):
+        _streamed(study, tests, reqs, tasks, cache, lambda: ThreadPoolExecutor(1))
+    # nothing followed the failed tunings: no record of a test or a band run was written
+    assert not list(cache.dir.glob("*.json"))
+    assert not (cache.dir / "bands").exists() or not list((cache.dir / "bands").glob("*.json"))
