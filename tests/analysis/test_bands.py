@@ -82,3 +82,53 @@ def test_band_driver_rank_correlation_is_spearmans():
         x = rng.random(17)
         y = np.round(rng.random(17) * 5)  # ties, as a quantised metric has
         assert abs(spearman_rho(x, y) - spearmanr(x, y).statistic) < 1e-12
+
+
+def test_every_metric_of_a_test_at_once_names_the_drivers_one_metric_at_a_time_would():
+    """band_from_runs takes every metric of a test at once (one matrix of values, the ranks of
+    every column together): its band and driver of each metric, rho to the last bit, are those of
+    one metric at a time (min and max of the finite values; ``_driver`` on that metric's values),
+    on metrics that move, that do not, with ties, with a failed run or a NaN at one point, and a
+    sample with tied unknowns."""
+    from explorer.analysis.control import bands as B
+
+    rng = np.random.default_rng(3)
+    unknowns = DEFAULT_UNKNOWNS[:4]
+    for trial in range(30):
+        n = 16
+        sample = [
+            {u.name: float(rng.integers(0, 4 if trial % 3 == 0 else 1000)) for u in unknowns}
+            for _ in range(n)
+        ]
+        base = rng.random((n + 1, 12))
+        base[:, 3] = np.round(base[:, 3] * 3)  # ties
+        base[:, 4] = 2.5  # flat
+        base[:, 5] = base[:, 0] * 1e-12  # moves below the floor
+        base[trial % n, 6] = math.nan  # a NaN at one point
+        pts = {i: {f"m{j}_mm": float(base[i + 1, j]) for j in range(12)} for i in range(-1, n)}
+        records = _band_records(pts)
+        if trial % 4 == 1:
+            records[(trial % n, "0.5mm")] = {"success": False, "metrics": {}, "X_envelope": None}
+        res = band_from_runs(records, [("0.5mm", None)], unknowns, sample, {u.name: 0.0 for u in unknowns})
+        ranked = B._centred_ranks(np.array([[p[u.name] for u in unknowns] for p in sample]))
+        for j in range(12):
+            m = f"m{j}_mm"
+            vals = np.array(
+                [
+                    float(records[(i, "0.5mm")]["metrics"][m])
+                    if records[(i, "0.5mm")]["success"]
+                    else math.nan
+                    for i in range(n)
+                ]
+            )
+            allv = np.append(vals, records[(-1, "0.5mm")]["metrics"][m])
+            fin = allv[np.isfinite(allv)]
+            want = (
+                B._driver(unknowns, sample, vals, ranked)
+                if B._moves(m, fin.min(), fin.max())
+                else ("", math.nan)
+            )
+            b = res.band("0.5mm", m)
+            assert (b.min, b.max) == (fin.min(), fin.max()), (trial, m)
+            assert b.driver == want[0], (trial, m, b, want)
+            assert (math.isnan(b.rho) and math.isnan(want[1])) or b.rho == want[1], (trial, m, b.rho, want[1])

@@ -204,32 +204,15 @@ def band_from_runs(
         runs = [records.get((i, label), {}) for i in range(len(sample))]
         n_failed += sum(1 for r in [nom] + runs if not r.get("success"))
         names = [k for k, v in nom.get("metrics", {}).items() if _numeric(v)]
+        seen = set(names)
         for r in runs:
-            names += [k for k, v in r.get("metrics", {}).items() if _numeric(v) and k not in names]
-        for metric in names:
-            nv = nom.get("metrics", {}).get(metric, math.nan)
-            nv = float(nv) if _numeric(nv) else math.nan
-            vals = np.array(
-                [
-                    float(r["metrics"][metric])
-                    if r.get("success") and _numeric(r["metrics"].get(metric))
-                    else math.nan
-                    for r in runs
-                ]
-            )
-            allv = np.append(vals, nv)
-            fin = allv[np.isfinite(allv)]
-            lo = float(fin.min()) if fin.size else math.nan
-            hi = float(fin.max()) if fin.size else math.nan
-            if np.isnan(allv).any() and fin.size and metric.startswith(_TIME_METRICS):
-                # a NaN among finite values (never reached at some point): the band is open,
-                # its worst case "never", NaN like the metric
-                hi = math.nan
-            if fin.size and _moves(metric, float(fin.min()), float(fin.max())):
-                driver, rho = _driver(unknowns, sample, vals, ranked)
-            else:
-                driver, rho = "", math.nan
-            bands.append(Band(label, metric, nv, lo, hi, driver, rho))
+            for k, v in r.get("metrics", {}).items():
+                if k not in seen and _numeric(v):
+                    names.append(k)
+                    seen.add(k)
+        nv = _values([nom], names, need_success=False)[0]  # the nominal: its values as recorded
+        V = _values(runs, names)  # one row per sample point, NaN where a run failed or lacks it
+        bands += _test_bands(label, names, nv, V, unknowns, sample, ranked)
         env = [
             r.get("X_envelope") for r in [nom] + runs if r.get("success") and r.get("X_envelope") is not None
         ]
@@ -245,6 +228,100 @@ def band_from_runs(
     return BandResult(
         bands, unknowns, sample, nominal_unknowns, n_failed, (len(sample) + 1) * len(tests), envelopes
     )
+
+
+def _values(runs: list, names: list, need_success: bool = True) -> np.ndarray:
+    """(len(runs), len(names)) values of each run's numeric metrics (NaN: not numeric, absent, or
+    the run failed when ``need_success``)."""
+    V = np.full((len(runs), len(names)), math.nan)
+    for i, r in enumerate(runs):
+        if need_success and not r.get("success"):
+            continue
+        m = r.get("metrics", {})
+        V[i] = [float(m[k]) if _numeric(m.get(k)) else math.nan for k in names]
+    return V
+
+
+def _test_bands(label, names, nv, V, unknowns, sample, ranked) -> list:
+    """The :class:`Band` of each metric ``names[j]`` of one test: nominal ``nv[j]``, the sample's
+    values ``V[:, j]``. Every metric at once where the values allow: the same numbers as a loop
+    over the metrics (min and max are exact, and so is every sum of Spearman's rho: ranks are
+    multiples of 1/2; see :func:`_drivers`)."""
+    allv = np.vstack([V, nv[None, :]])
+    finite = np.isfinite(allv)
+    any_fin = finite.any(axis=0)
+    with np.errstate(invalid="ignore"):
+        lo = np.where(any_fin, np.where(finite, allv, np.inf).min(axis=0), math.nan)
+        hi = np.where(any_fin, np.where(finite, allv, -np.inf).max(axis=0), math.nan)
+    open_ = np.isnan(allv).any(axis=0) & any_fin
+    moving = [bool(any_fin[j]) and _moves(m, float(lo[j]), float(hi[j])) for j, m in enumerate(names)]
+    drivers = _drivers(unknowns, sample, V, [j for j, mv in enumerate(moving) if mv], ranked)
+    out = []
+    for j, metric in enumerate(names):
+        h = float(hi[j])
+        if open_[j] and metric.startswith(_TIME_METRICS):
+            # a NaN among finite values (never reached at some point): the band is open, its
+            # worst case "never", NaN like the metric
+            h = math.nan
+        driver, rho = drivers.get(j, ("", math.nan))
+        out.append(Band(label, metric, float(nv[j]), float(lo[j]), h, driver, rho))
+    return out
+
+
+def _drivers(unknowns, sample, V, cols, ranked) -> dict:
+    """{j: :func:`_driver` of column j of ``V``} for the columns ``cols``: at once for the columns
+    finite throughout (with ``ranked``), one by one for the others. Exact: the ranks are
+    multiples of 1/2 and their centred sums and products of a sample this size are exact in
+    floating point, whatever the order of the sums, so only the last division and square root
+    round, as in :func:`_driver`."""
+    out = {}
+    if not cols:
+        return out
+    sub = V[:, cols]
+    whole = np.isfinite(sub).all(axis=0) if ranked is not None else np.zeros(len(cols), dtype=bool)
+    batch = [c for c, w in zip(cols, whole) if w]
+    for c, w in zip(cols, whole):
+        if not w:
+            out[c] = _driver(unknowns, sample, V[:, c], ranked)
+    if not batch:
+        return out
+    A = V[:, batch]
+    flat = np.ptp(A, axis=0) == 0
+    if A.shape[0] < 4:
+        flat[:] = True
+    R = _column_ranks(A)
+    R = R - R.mean(axis=0)
+    yy = (R * R).sum(axis=0)
+    rr = (ranked * ranked).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = (R.T @ ranked) / np.sqrt(rr[None, :] * yy[:, None])
+    names = [u.name for u in unknowns]
+    for k, c in enumerate(batch):
+        if flat[k]:
+            out[c] = ("", math.nan)
+            continue
+        a = np.where(np.isfinite(rho[k]), np.abs(rho[k]), -1.0)
+        i = int(np.argmax(a))  # the first of equal |rho|, as the loop over the unknowns
+        out[c] = (names[i], float(rho[k, i])) if a[i] > 0 else ("", math.nan)
+    return out
+
+
+def _column_ranks(A: np.ndarray) -> np.ndarray:
+    """Average ranks (from 0) of each column of ``A`` (finite), ties sharing the mean of their
+    ranks: :func:`_ranks` of every column at once."""
+    n = A.shape[0]
+    order = np.argsort(A, axis=0, kind="stable")
+    S = np.take_along_axis(A, order, axis=0)
+    first = np.ones(S.shape, dtype=bool)
+    first[1:] = S[1:] != S[:-1]
+    last = np.ones(S.shape, dtype=bool)
+    last[:-1] = first[1:]
+    pos = np.broadcast_to(np.arange(n)[:, None], S.shape)
+    start = np.maximum.accumulate(np.where(first, pos, 0), axis=0)
+    end = np.minimum.accumulate(np.where(last, pos, n)[::-1], axis=0)[::-1]
+    R = np.empty(S.shape)
+    np.put_along_axis(R, order, (start + end) / 2.0, axis=0)
+    return R
 
 
 def width_floor(metric: str) -> float:
