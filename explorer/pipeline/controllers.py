@@ -316,7 +316,7 @@ def stream_round(
     pool: list = []
     left: dict = {}  # rank -> runs of the design not yet stored
     designs: dict = {}  # rank -> the design's tasks with its controller
-
+    waiting: dict = {}  # key of a run in the pool -> the designs waiting for it
     arrivals: queue.SimpleQueue = queue.SimpleQueue()  # each future as it is done
 
     def submit(fn, *args, what):
@@ -329,27 +329,37 @@ def stream_round(
     def controlled(ts, rank):
         return _with_tuned_controllers(ts, {rank: records[rank]}) if tuning else list(ts)
 
+    def need(rank, key, store, fn, *args, what):
+        """The design needs the record ``key``: in ``store`` already (this round's, or read from
+        the cache by the caller), in the pool for another design, or submitted now
+        (``fn(*args)``); a key asked for twice runs once."""
+        if key in store:
+            bar.step()
+        elif key in waiting:
+            waiting[key].append(rank)
+            left[rank] += 1
+        else:
+            waiting[key] = [rank]
+            left[rank] += 1
+            submit(fn, *args, what=what)
+
     def follow(rank):
         """The design's tests and band runs, once its controller is known."""
         design = designs[rank] = controlled(by_rank[rank], rank)
         left[rank] = 0
         for t in design:
-            rec = cache.get(t.key)
-            if rec is not None:
-                out.results[t.key] = rec
-                bar.step()
-            else:
-                submit(_run_one, t, cache.hist, what=("run", rank, t))
-                left[rank] += 1
+            if t.key not in out.results and t.key not in waiting:
+                rec = cache.get(t.key)
+                if rec is not None:
+                    out.results[t.key] = rec
+            need(rank, t.key, out.results, _run_one, t, cache.hist, what=("run", t))
         if study.unknowns.enabled:
             for it in _band_plan(study, design, tests, {rank: records[rank]})[3]:
-                rec = _read(band_dir / f"{it.key}.json")
-                if rec is not None:
-                    out.band_records[it.key] = rec
-                    bar.step()
-                else:
-                    submit(band_one, it.system, it.test, what=("band", rank, it))
-                    left[rank] += 1
+                if it.key not in out.band_records and it.key not in waiting:
+                    rec = _read(band_dir / f"{it.key}.json")
+                    if rec is not None:
+                        out.band_records[it.key] = rec
+                need(rank, it.key, out.band_records, band_one, it.system, it.test, what=("band", it))
         arrived(rank, 0)
 
     def arrived(rank, n=1):
@@ -365,7 +375,7 @@ def stream_round(
     bar = Progress(len(plan.todo) + per_design * len(run_ranks), progress, label="search round")
     try:
         for rank, key, system in plan.todo:
-            submit(_tune_one, system, *plan.args, what=("tune", rank, key))
+            submit(_tune_one, system, *plan.args, what=("tune", rank, key, None))
         for rank in run_ranks:
             if rank in records:
                 follow(rank)
@@ -374,23 +384,27 @@ def stream_round(
                 fut = arrivals.get(timeout=0.5)  # a timeout: Ctrl-C is seen while waiting
             except queue.Empty:
                 continue
-            kind, rank, item = pending.pop(fut)
+            what = pending.pop(fut)
             value = fut.result()  # a bug in a call raises here
-            if kind == "tune":
-                records[rank] = plan.store(item, value)
+            if what[0] == "tune":
+                _kind, rank, key, _ = what
+                records[rank] = plan.store(key, value)
                 bar.step()
                 if rank in by_rank:
                     follow(rank)
                 continue
+            kind, item = what
             if kind == "run":
                 key, rec = value
                 meta = {"rank": item.rank, "test": item.label, "design": item.system.bender.name}
                 out.results[key] = cache.put(key, rec, meta)
             else:
+                key = item.key
                 band_dir.mkdir(parents=True, exist_ok=True)
-                write_text_atomic(band_dir / f"{item.key}.json", json.dumps(value, allow_nan=True))
-                out.band_records[item.key] = value
-            arrived(rank)
+                write_text_atomic(band_dir / f"{key}.json", json.dumps(value, allow_nan=True))
+                out.band_records[key] = value
+            for rank in waiting.pop(key):
+                arrived(rank)
     except BaseException:
         for fut in pending:
             fut.cancel()  # what has not started; what runs ends in its worker, unstored

@@ -219,12 +219,24 @@ def loky_executor(jobs: int):
     once its tuning is known). It is the reusable pool every joblib call of the run shares,
     opened through a joblib call with the same arguments, so that neither restarts it; the
     workers and what they have loaded stay. Raises :class:`NoExecutor` when joblib does not
-    expose it (its backend's ``_workers``, present in joblib 1.3 to 1.6)."""
+    expose it (its backend's ``_workers``, present in joblib 1.3 to 1.6). An exception out of the
+    ``with`` block ends the workers (what they run cannot be cancelled) before it propagates."""
     with Parallel(n_jobs=jobs, backend="loky", **loky_kwargs()) as parallel:
         executor = getattr(getattr(parallel, "_backend", None), "_workers", None)
         if executor is None or not callable(getattr(executor, "submit", None)):
             raise NoExecutor("joblib's loky backend has no executor to submit to")
-        yield executor
+        try:
+            yield executor
+        except BaseException:
+            # an error or Ctrl-C: stop the calls the workers have already taken (they cannot be
+            # cancelled) by ending the workers, as joblib's own loop does when it is aborted, so
+            # that nothing runs on, or writes, after the run has stopped; the next pool is new
+            stop = getattr(executor, "terminate", None)
+            if callable(stop):
+                stop(kill_workers=True)
+            else:
+                executor.shutdown(wait=False, kill_workers=True)
+            raise
 
 
 def prewarm(backend: str, jobs: int) -> Background | None:

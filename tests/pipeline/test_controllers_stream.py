@@ -136,3 +136,68 @@ def test_a_call_that_raises_cancels_the_rest_of_the_round(tmp_path, round_inputs
     # nothing followed the failed tunings: no record of a test or a band run was written
     assert not list(cache.dir.glob("*.json"))
     assert not (cache.dir / "bands").exists() or not list((cache.dir / "bands").glob("*.json"))
+
+
+def test_a_run_two_designs_need_runs_once_and_serves_both(tmp_path, round_inputs):
+    """The same system at two ranks (its runs share their keys): each run is made once, as the
+    stage by stage path's run_tasks makes it once, and both designs get their band."""
+    import dataclasses
+
+    study, tests, reqs, tasks = round_inputs
+    first = [t for t in tasks if t.rank == tasks[0].rank]
+    twin = [dataclasses.replace(t, rank=999) for t in first]
+    submitted = []
+
+    class Counting(ThreadPoolExecutor):
+        def submit(self, fn, *args):
+            submitted.append(fn.__name__)
+            return super().submit(fn, *args)
+
+    streamed, _ = _streamed(study, tests, reqs, first + twin, Cache(tmp_path / "c"), lambda: Counting(2))
+    runs = len(first) * (1 + study.unknowns.samples)  # the design's tests and band runs
+    assert submitted.count("_tune_one") == 2  # each rank's tuning (the records are per rank)
+    assert len(submitted) - 2 == runs  # but every run once
+    assert set(streamed.bands) == {first[0].rank, 999}
+    assert _same_bands({0: streamed.bands[first[0].rank]}, {0: streamed.bands[999]})
+
+
+@pytest.mark.slow
+def test_an_error_in_a_streamed_round_ends_the_work_the_workers_have_taken(tmp_path):
+    """What loky's workers have taken cannot be cancelled: an exception out of loky_executor's
+    block ends the workers (as joblib's own loop does when it is aborted), so that nothing runs
+    on after the run has stopped, and the next pool is a new one."""
+    import os
+    import time
+
+    from explorer.pipeline.executors import loky_executor
+
+    def pid_of_a_worker():
+        with loky_executor(2) as ex:
+            return ex.submit(os.getpid).result()
+
+    before = pid_of_a_worker()
+    control = tmp_path / "ran"
+    with loky_executor(2) as ex:
+        ex.submit(_sleep_then_touch, 0.0, str(control)).result()
+    assert control.exists()  # the call runs in a worker when nothing stops it
+    marker = tmp_path / "ran on"
+    t = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        with loky_executor(2) as ex:
+            futs = [ex.submit(_sleep_then_touch, 20.0, str(marker)) for _ in range(2)]
+            time.sleep(1.0)  # both taken by the workers
+            raise KeyboardInterrupt
+    assert time.monotonic() - t < 10
+    time.sleep(21.0 - (time.monotonic() - t))
+    assert not marker.exists()  # the sleeping calls were ended, not left to finish
+    assert all(f.done() for f in futs)
+    after = pid_of_a_worker()
+    assert after != before  # a new pool
+
+
+def _sleep_then_touch(seconds, path):
+    import time
+    from pathlib import Path
+
+    time.sleep(seconds)
+    Path(path).write_text("ran")

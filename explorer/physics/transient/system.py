@@ -519,9 +519,9 @@ def _metric_aux(t, Y, prm, dem):
     and the flow lines of rhs (``piezo_valve_flows``, ``main_stage_flow``), the same numbers
     bit for bit, at about a third of the cost of a whole right-hand side per sample.
 
-    One loop per column: the same arithmetic, and half the time of one loop that computes the
-    four columns of a sample together (134 against 280 ns per sample, measured on the paper
-    design's tuning step)."""
+    One loop per column, indexing ``Y[k, i]``: the same arithmetic in a third of the time of one
+    loop over row views that computes the four columns of a sample together (77-108 against
+    280-317 ns per sample, measured on the paper design's tuning step)."""
     out = np.empty((t.size, 4))
     for k in range(t.size):
         out[k, 0] = M.demand(t[k], dem)
