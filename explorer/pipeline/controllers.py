@@ -45,7 +45,7 @@ from explorer.inputs.study.tests import WORST_SUFFIX
 from explorer.physics.transient import StepTest
 from explorer.physics.unknowns import apply_unknowns, compensation_unknowns, nominal_values
 from explorer.pipeline.checks import checked_metric
-from explorer.pipeline.executors import _run_one, band_one
+from explorer.pipeline.executors import _run_one, band_one, task_meta
 from explorer.pipeline.progress import Progress
 from explorer.pipeline.scheduling import stoppable_batches
 from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
@@ -396,13 +396,10 @@ def stream_round(
             kind, item = what
             if kind == "run":
                 key, rec = value
-                meta = {"rank": item.rank, "test": item.label, "design": item.system.bender.name}
-                out.results[key] = cache.put(key, rec, meta)
+                out.results[key] = cache.put(key, rec, task_meta(item))
             else:
                 key = item.key
-                band_dir.mkdir(parents=True, exist_ok=True)
-                write_text_atomic(band_dir / f"{key}.json", json.dumps(value, allow_nan=True))
-                out.band_records[key] = value
+                out.band_records[key] = _store_band(band_dir, key, value)
             for rank in waiting.pop(key):
                 arrived(rank)
     except BaseException:
@@ -504,6 +501,13 @@ def band_simulations(
     return _run_band_todo(todo, cache, backend, jobs, known, stop, progress)
 
 
+def _store_band(folder: Path, key: str, rec: dict) -> dict:
+    """Write a band run's record to ``bands/<key>.json`` (atomically) and return it."""
+    folder.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(folder / f"{key}.json", json.dumps(rec, allow_nan=True))
+    return rec
+
+
 def _run_band_todo(
     todo, cache, backend: str, jobs: int, known: dict | None, stop=None, progress: bool | None = None
 ) -> dict:
@@ -520,9 +524,7 @@ def _run_band_todo(
     bar = Progress(len(missing), progress, label="bands")
 
     def store(it, rec):
-        folder.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(folder / f"{it.key}.json", json.dumps(rec, allow_nan=True))
-        recs[it.key] = rec
+        recs[it.key] = _store_band(folder, it.key, rec)
         bar.step()
 
     with bar:

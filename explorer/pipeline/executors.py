@@ -90,7 +90,7 @@ def run_tasks(
     todo, results = _split_cached(tasks, cache)
     bar = Progress(len(tasks), progress, label=label)
     bar.step(sum(1 for t in tasks if t.key in results))
-    meta = {t.key: {"rank": t.rank, "test": t.label, "design": t.system.bender.name} for t in todo}
+    meta = {t.key: task_meta(t) for t in todo}
 
     def store(key, rec):
         results[key] = cache.put(key, rec, meta[key])
@@ -119,6 +119,12 @@ def run_tasks(
     finally:
         bar.close()
     return results
+
+
+def task_meta(task: Task) -> dict:
+    """What a simulation's cache record says of its task, beside the result: the design's rank,
+    the test's label and the bender."""
+    return {"rank": task.rank, "test": task.label, "design": task.system.bender.name}
 
 
 def _split_cached(tasks: list[Task], cache: Cache) -> tuple[list[Task], dict]:
