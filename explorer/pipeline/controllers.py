@@ -329,10 +329,14 @@ def stream_round(
     def controlled(ts, rank):
         return _with_tuned_controllers(ts, {rank: records[rank]}) if tuning else list(ts)
 
-    def need(rank, key, store, fn, *args, what):
-        """The design needs the record ``key``: in ``store`` already (this round's, or read from
-        the cache by the caller), in the pool for another design, or submitted now
-        (``fn(*args)``); a key asked for twice runs once."""
+    def need(rank, key, store, read, fn, *args, what):
+        """The design needs the record ``key``: in ``store`` (this round's records), stored
+        before (``read(key)``), in the pool for another design, or submitted now (``fn(*args)``);
+        a key asked for twice runs once."""
+        if key not in store and key not in waiting:
+            rec = read(key)
+            if rec is not None:
+                store[key] = rec
         if key in store:
             bar.step()
         elif key in waiting:
@@ -343,23 +347,20 @@ def stream_round(
             left[rank] += 1
             submit(fn, *args, what=what)
 
+    def read_band(key):
+        return _read(band_dir / f"{key}.json")
+
     def follow(rank):
         """The design's tests and band runs, once its controller is known."""
         design = designs[rank] = controlled(by_rank[rank], rank)
         left[rank] = 0
         for t in design:
-            if t.key not in out.results and t.key not in waiting:
-                rec = cache.get(t.key)
-                if rec is not None:
-                    out.results[t.key] = rec
-            need(rank, t.key, out.results, _run_one, t, cache.hist, what=("run", t))
+            need(rank, t.key, out.results, cache.get, _run_one, t, cache.hist, what=("run", t))
         if study.unknowns.enabled:
             for it in _band_plan(study, design, tests, {rank: records[rank]})[3]:
-                if it.key not in out.band_records and it.key not in waiting:
-                    rec = _read(band_dir / f"{it.key}.json")
-                    if rec is not None:
-                        out.band_records[it.key] = rec
-                need(rank, it.key, out.band_records, band_one, it.system, it.test, what=("band", it))
+                need(
+                    rank, it.key, out.band_records, read_band, band_one, it.system, it.test, what=("band", it)
+                )
         arrived(rank, 0)
 
     def arrived(rank, n=1):
@@ -375,7 +376,7 @@ def stream_round(
     bar = Progress(len(plan.todo) + per_design * len(run_ranks), progress, label="search round")
     try:
         for rank, key, system in plan.todo:
-            submit(_tune_one, system, *plan.args, what=("tune", rank, key, None))
+            submit(_tune_one, system, *plan.args, what=("tune", (rank, key)))
         for rank in run_ranks:
             if rank in records:
                 follow(rank)
@@ -384,16 +385,15 @@ def stream_round(
                 fut = arrivals.get(timeout=0.5)  # a timeout: Ctrl-C is seen while waiting
             except queue.Empty:
                 continue
-            what = pending.pop(fut)
+            kind, item = pending.pop(fut)
             value = fut.result()  # a bug in a call raises here
-            if what[0] == "tune":
-                _kind, rank, key, _ = what
+            if kind == "tune":
+                rank, key = item
                 records[rank] = plan.store(key, value)
                 bar.step()
                 if rank in by_rank:
                     follow(rank)
                 continue
-            kind, item = what
             if kind == "run":
                 key, rec = value
                 out.results[key] = cache.put(key, rec, task_meta(item))
