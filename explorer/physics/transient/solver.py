@@ -4,7 +4,8 @@
 method RODAS of Hairer & Wanner [1] (coefficients of rodas.f, METH = 1), with
 
 * a finite-difference Jacobian (and df/dt) once per step, reused for rejected steps;
-* a dense LU with partial pivoting written for small systems;
+* a dense LU with partial pivoting written for small systems, whose substitutions skip the
+  zero entries of the factors (the same sums, bit for bit);
 * the predictive step-size controller of Gustafsson (as in [1] and rodas.f);
 * its 3rd-order dense output, used to sample the solution on a fixed output grid;
 * restarts at demand discontinuities (``breaks``), so no step straddles one.
@@ -105,8 +106,54 @@ def _lu_factor(a, piv):
 
 
 @njit(cache=True)
-def _lu_solve(a, piv, b):
-    """Solve in place ``a x = b`` with the factors of :func:`_lu_factor`."""
+def _lu_nonzeros(a, nzptr, nzidx, nzval):
+    """The nonzero entries of the factors of :func:`_lu_factor`, row by row, for
+    :func:`_lu_solve`: row i's strictly lower ones (ascending column) at
+    ``nzptr[2i]:nzptr[2i+1]``, its strictly upper ones at ``nzptr[2i+1]:nzptr[2i+2]``, their
+    columns in ``nzidx`` and values in ``nzval``."""
+    n = a.shape[0]
+    q = 0
+    for i in range(n):
+        nzptr[2 * i] = q
+        for j in range(i):
+            if a[i, j] != 0.0:
+                nzidx[q] = j
+                nzval[q] = a[i, j]
+                q += 1
+        nzptr[2 * i + 1] = q
+        for j in range(i + 1, n):
+            if a[i, j] != 0.0:
+                nzidx[q] = j
+                nzval[q] = a[i, j]
+                q += 1
+    nzptr[2 * n] = q
+
+
+@njit(cache=True)
+def _quadrature_nonzeros(J, nd, qptr, qidx, qval):
+    """The nonzero entries J[i, j], j < nd, of the quadrature rows i >= nd (ascending j) at
+    ``qptr[i-nd]:qptr[i-nd+1]``, their columns in ``qidx`` and values in ``qval``."""
+    n = J.shape[0]
+    q = 0
+    for i in range(nd, n):
+        qptr[i - nd] = q
+        for j in range(nd):
+            if J[i, j] != 0.0:
+                qidx[q] = j
+                qval[q] = J[i, j]
+                q += 1
+    qptr[n - nd] = q
+
+
+@njit(cache=True)
+def _lu_solve(a, piv, b, nzptr, nzidx, nzval):
+    """Solve in place ``a x = b`` with the factors of :func:`_lu_factor`, whose off-diagonal
+    nonzeros :func:`_lu_nonzeros` listed.
+
+    The dense substitution's sums, term by term in the same order, without the terms whose
+    factor entry is 0: those subtract a zero, which leaves every sum as it was, so the solution
+    is the dense one bit for bit (the 16 x 16 matrix of the model has about 100 such nonzeros of
+    240 after fill-in; measured 6-7 % of a run's integration)."""
     n = a.shape[0]
     for k in range(n):
         p = piv[k]
@@ -116,25 +163,27 @@ def _lu_solve(a, piv, b):
             b[p] = tmp
     for i in range(1, n):
         s = b[i]
-        for j in range(i):
-            s -= a[i, j] * b[j]
+        for q in range(nzptr[2 * i], nzptr[2 * i + 1]):
+            s -= nzval[q] * b[nzidx[q]]
         b[i] = s
     for i in range(n - 1, -1, -1):
         s = b[i]
-        for j in range(i + 1, n):
-            s -= a[i, j] * b[j]
+        for q in range(nzptr[2 * i + 1], nzptr[2 * i + 2]):
+            s -= nzval[q] * b[nzidx[q]]
         b[i] = s / a[i, i]
 
 
 @njit(cache=True)
-def _stage_solve(a, piv, J, b, nd, gh):
+def _stage_solve(a, piv, b, nd, gh, nzptr, nzidx, nzval, qptr, qidx, qval):
     """Solve (I/(gamma h) - J) k = b in place, J block lower triangular: LU on the leading
-    nd x nd block, then k_i = gamma h (b_i + sum_j J_ij k_j) for the quadrature rows i >= nd."""
-    _lu_solve(a, piv, b)
+    nd x nd block, then k_i = gamma h (b_i + sum_j J_ij k_j) for the quadrature rows i >= nd.
+    ``nzptr, nzidx, nzval``: of :func:`_lu_nonzeros`; ``qptr, qidx, qval``: of
+    :func:`_quadrature_nonzeros` (arrays, not tuples: tuples measured 1.4 % slower)."""
+    _lu_solve(a, piv, b, nzptr, nzidx, nzval)
     for i in range(nd, b.size):
         s = b[i]
-        for j in range(nd):
-            s += J[i, j] * b[j]
+        for q in range(qptr[i - nd], qptr[i - nd + 1]):
+            s += qval[q] * b[qidx[q]]
         b[i] = gh * s
 
 
@@ -185,7 +234,7 @@ def rodas4(
     """
     n = y0.size
     nout = t_out.size
-    Y = np.full((nout, n), np.nan)
+    Y = np.empty((nout, n))  # rows from the first not reached: NaN, at the end
     stats = np.zeros(6)
     aux = np.empty(NAUX)
     y = y0.copy()
@@ -197,6 +246,13 @@ def rodas4(
     J = np.zeros((n, n))
     A = np.empty((nd, nd))
     piv = np.empty(nd, dtype=np.int64)
+    nzptr = np.empty(2 * nd + 1, dtype=np.int64)
+    nzidx = np.empty(nd * nd, dtype=np.int64)
+    nzval = np.empty(nd * nd)
+    nq = max((n - nd) * nd, 1)
+    qptr = np.empty(n - nd + 1, dtype=np.int64)
+    qidx = np.empty(nq, dtype=np.int64)
+    qval = np.empty(nq)
     dys = np.empty(n)
     ng = grp_ptr.size - 1
     k1 = np.empty(n)
@@ -288,6 +344,7 @@ def rodas4(
                         fx[i] = (f0[i] - f1[i]) / dt
                 n_fev += ng + (0 if int(dem[0]) == DEM_STEPS else 1)
                 n_jev += 1
+                _quadrature_nonzeros(J, nd, qptr, qidx, qval)
             # one Rosenbrock step
             ok = True
             fac_g = 1.0 / (_GAMMA * h)
@@ -298,35 +355,37 @@ def rodas4(
                 A[i, i] += fac_g
             if not _lu_factor(A, piv):
                 ok = False
+            else:
+                _lu_nonzeros(A, nzptr, nzidx, nzval)
             err = 1e10
             if ok:
                 for i in range(n):
                     k1[i] = f0[i] + h * _D1 * fx[i]
-                _stage_solve(A, piv, J, k1, nd, gh)
+                _stage_solve(A, piv, k1, nd, gh, nzptr, nzidx, nzval, qptr, qidx, qval)
                 for i in range(n):
                     ytmp[i] = y[i] + _A21 * k1[i]
                 rhs(t + _C2 * h, ytmp, prm, dem, f1, aux)
                 for i in range(n):
                     k2[i] = f1[i] + h * _D2 * fx[i] + _C21 * k1[i] / h
-                _stage_solve(A, piv, J, k2, nd, gh)
+                _stage_solve(A, piv, k2, nd, gh, nzptr, nzidx, nzval, qptr, qidx, qval)
                 for i in range(n):
                     ytmp[i] = y[i] + _A31 * k1[i] + _A32 * k2[i]
                 rhs(t + _C3 * h, ytmp, prm, dem, f1, aux)
                 for i in range(n):
                     k3[i] = f1[i] + h * _D3 * fx[i] + (_C31 * k1[i] + _C32 * k2[i]) / h
-                _stage_solve(A, piv, J, k3, nd, gh)
+                _stage_solve(A, piv, k3, nd, gh, nzptr, nzidx, nzval, qptr, qidx, qval)
                 for i in range(n):
                     ytmp[i] = y[i] + _A41 * k1[i] + _A42 * k2[i] + _A43 * k3[i]
                 rhs(t + _C4 * h, ytmp, prm, dem, f1, aux)
                 for i in range(n):
                     k4[i] = f1[i] + h * _D4 * fx[i] + (_C41 * k1[i] + _C42 * k2[i] + _C43 * k3[i]) / h
-                _stage_solve(A, piv, J, k4, nd, gh)
+                _stage_solve(A, piv, k4, nd, gh, nzptr, nzidx, nzval, qptr, qidx, qval)
                 for i in range(n):
                     ytmp[i] = y[i] + _A51 * k1[i] + _A52 * k2[i] + _A53 * k3[i] + _A54 * k4[i]
                 rhs(t + h, ytmp, prm, dem, f1, aux)
                 for i in range(n):
                     k5[i] = f1[i] + (_C51 * k1[i] + _C52 * k2[i] + _C53 * k3[i] + _C54 * k4[i]) / h
-                _stage_solve(A, piv, J, k5, nd, gh)
+                _stage_solve(A, piv, k5, nd, gh, nzptr, nzidx, nzval, qptr, qidx, qval)
                 for i in range(n):
                     ytmp[i] += k5[i]
                 rhs(t + h, ytmp, prm, dem, f1, aux)
@@ -334,7 +393,7 @@ def rodas4(
                     k6[i] = (
                         f1[i] + (_C61 * k1[i] + _C62 * k2[i] + _C63 * k3[i] + _C64 * k4[i] + _C65 * k5[i]) / h
                     )
-                _stage_solve(A, piv, J, k6, nd, gh)
+                _stage_solve(A, piv, k6, nd, gh, nzptr, nzidx, nzval, qptr, qidx, qval)
                 n_fev += 5
                 s = 0.0
                 for i in range(n):
@@ -386,6 +445,9 @@ def rodas4(
                     break
         if status != 0:
             break
+    for k in range(iout, nout):
+        for i in range(n):
+            Y[k, i] = np.nan
     stats[0] = status
     stats[1] = n_acc
     stats[2] = n_rej

@@ -167,10 +167,75 @@ def test_compiled_functions_are_cached():
         M.main_stage_flow,
         solver.rodas4,
         solver._lu_factor,
+        solver._lu_nonzeros,
+        solver._quadrature_nonzeros,
+        solver._lu_solve,
+        solver._stage_solve,
         S._aux_history,
         S._metric_aux,
     ):
         assert f._cache.__class__.__name__ == "FunctionCache"
+
+
+def _dense_stage_solve(a, piv, J, b, nd, gh):
+    """The stage solve with every term of the substitutions, zeros included (the integrator's
+    before it skipped the zero entries of the factors), as the reference."""
+    n = a.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for i in range(1, n):
+        s = b[i]
+        for j in range(i):
+            s -= a[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= a[i, j] * b[j]
+        b[i] = s / a[i, i]
+    for i in range(nd, b.size):
+        s = b[i]
+        for j in range(nd):
+            s += J[i, j] * b[j]
+        b[i] = gh * s
+
+
+def test_stage_solve_over_the_nonzeros_is_the_dense_solve_bit_for_bit():
+    """The substitutions run over the nonzero entries of the LU factors only: on matrices of
+    the model's sparsity (I/(gamma h) - J, J on ``jacobian_pattern``, entries over 12 decades
+    so that the pivoting swaps rows and fills in, some pattern entries exactly 0), the solution
+    is the dense substitution's, bit for bit, and so is the quadrature rows' substitution."""
+    from numba import njit
+
+    solver = __import__("explorer.physics.transient.solver", fromlist=["_lu_factor"])
+    dense = njit(_dense_stage_solve)
+    pat = M.jacobian_pattern()
+    n, nd = M.NY, M.N_DYNAMIC
+    rng = np.random.default_rng(7)
+    swapped = filled = 0
+    for trial in range(200):
+        J = np.where(pat, rng.normal(size=pat.shape) * 10.0 ** rng.uniform(-3, 9, size=pat.shape), 0.0)
+        J[pat & (rng.random(pat.shape) < 0.1)] = 0.0  # a structural entry that happens to be 0
+        gh = 10.0 ** rng.uniform(-6, -3)
+        A = np.eye(nd) / gh - J[:nd, :nd]
+        piv = np.empty(nd, dtype=np.int64)
+        assert solver._lu_factor(A, piv)
+        swapped += int((piv != np.arange(nd)).any())
+        filled += int(np.count_nonzero(A) > np.count_nonzero(np.eye(nd) / gh - J[:nd, :nd]))
+        nzptr, nzidx, nzval = np.empty(2 * nd + 1, np.int64), np.empty(nd * nd, np.int64), np.empty(nd * nd)
+        nq = (n - nd) * nd
+        qptr, qidx, qval = np.empty(n - nd + 1, np.int64), np.empty(nq, np.int64), np.empty(nq)
+        solver._lu_nonzeros(A, nzptr, nzidx, nzval)
+        solver._quadrature_nonzeros(J, nd, qptr, qidx, qval)
+        for _ in range(3):
+            b = rng.normal(size=n) * 10.0 ** rng.uniform(-6, 6, size=n)
+            ref, got = b.copy(), b.copy()
+            dense(A, piv, J, ref, nd, gh)
+            solver._stage_solve(A, piv, got, nd, gh, nzptr, nzidx, nzval, qptr, qidx, qval)
+            assert np.array_equal(got, ref), (trial, np.flatnonzero(got != ref))
+    assert swapped > 20 and filled > 20  # the pivoting and the fill-in were exercised
 
 
 @pytest.mark.parametrize(
