@@ -153,11 +153,10 @@ def _lu_solve(a, piv, b, nzptr, nzidx, nzval):
     The dense substitution's sums, term by term in the same order, without the terms whose
     factor entry is 0: those subtract a zero, which leaves every sum as it was (but for the sign
     of a sum that is exactly 0), so the solution is the dense one bit for bit while ``b`` is
-    finite (the 16 x 16 matrix of the model keeps
-    about 100 nonzeros of 240 off its diagonal after fill-in; 6-7 % less integration time,
-    ``benchmarks/bench_solves.py``). Only a non-finite ``b`` (a stage that overflowed) spreads
-    differently: along the nonzero entries only, where the dense sums' 0 * inf made a NaN of
-    rows it does not reach."""
+    finite (the 16 x 16 matrix of the model keeps about 100 nonzeros of 240 off its diagonal
+    after fill-in; 6-7 % less integration time, ``benchmarks/bench_solves.py``). Only a
+    non-finite ``b`` (a stage that overflowed) spreads differently: along the nonzero entries
+    only, where the dense sums' 0 * inf made a NaN of rows it does not reach."""
     n = a.shape[0]
     for k in range(n):
         p = piv[k]
