@@ -554,6 +554,13 @@ def check(store: dict) -> list[str]:
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if "-h" in argv or "--help" in argv:
+        print(__doc__)
+        return 0
+    unknown = [a for a in argv if a.startswith("-") and a not in ("--check", "--fill")]
+    if unknown:
+        # an option this script does not know must not start every measurement (minutes of runs)
+        raise SystemExit(f"unknown option {unknown[0]!r}: --check, --fill, -h/--help, or group names")
     if "--check" in argv:
         problems = check(load_store())
         print("\n".join(problems) or "every span is a measured number")

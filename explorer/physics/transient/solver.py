@@ -152,11 +152,11 @@ def _lu_solve(a, piv, b, nzptr, nzidx, nzval):
 
     The dense substitution's sums, term by term in the same order, without the terms whose
     factor entry is 0: those subtract a zero, which leaves every sum as it was (but for the sign
-    of a sum that is exactly 0), so the solution is the dense one bit for bit while ``b`` is
-    finite (the 16 x 16 matrix of the model keeps about 100 nonzeros of 240 off its diagonal
-    after fill-in; 6-7 % less integration time, ``benchmarks/bench_solves.py``). Only a
-    non-finite ``b`` (a stage that overflowed) spreads differently: along the nonzero entries
-    only, where the dense sums' 0 * inf made a NaN of rows it does not reach."""
+    of a sum that is exactly 0), so the solution is the dense one bit for bit while every term
+    is finite (the 16 x 16 matrix of the model keeps 85 or so of its 240 off-diagonal entries
+    after fill-in, in its runs; 6-7 % less integration time, ``benchmarks/bench_solves.py``).
+    Where a term overflows (an overflowed stage, a tiny pivot) the inf or NaN spreads along the
+    nonzero entries only, where the dense sums' 0 * inf made a NaN of rows it does not reach."""
     n = a.shape[0]
     for k in range(n):
         p = piv[k]
@@ -232,7 +232,7 @@ def rodas4(
 
     Returns
     -------
-    Y : (len(t_out), NY) states at ``t_out``; columns after a failure are NaN.
+    Y : (len(t_out), NY) states at ``t_out``; rows after a failure are NaN.
     stats : [status, n_accepted, n_rejected, n_rhs, n_jacobian, t_reached].
     """
     n = y0.size

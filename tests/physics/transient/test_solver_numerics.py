@@ -209,7 +209,8 @@ def test_stage_solve_over_the_nonzeros_is_the_dense_solve_bit_for_bit():
     is the dense substitution's, bit for bit, and so is the quadrature rows' substitution."""
     from numba import njit
 
-    solver = __import__("explorer.physics.transient.solver", fromlist=["_lu_factor"])
+    from explorer.physics.transient import solver
+
     dense = njit(_dense_stage_solve)
     pat = M.jacobian_pattern()
     n, nd = M.NY, M.N_DYNAMIC
@@ -219,11 +220,13 @@ def test_stage_solve_over_the_nonzeros_is_the_dense_solve_bit_for_bit():
         J = np.where(pat, rng.normal(size=pat.shape) * 10.0 ** rng.uniform(-3, 9, size=pat.shape), 0.0)
         J[pat & (rng.random(pat.shape) < 0.1)] = 0.0  # a structural entry that happens to be 0
         gh = 10.0 ** rng.uniform(-6, -3)
-        A = np.eye(nd) / gh - J[:nd, :nd]
+        A = -J[:nd, :nd]  # as the integrator builds it (its zeros are -0.0)
+        A[np.diag_indices(nd)] += 1.0 / gh
+        nnz = np.count_nonzero(A)
         piv = np.empty(nd, dtype=np.int64)
         assert solver._lu_factor(A, piv)
         swapped += int((piv != np.arange(nd)).any())
-        filled += int(np.count_nonzero(A) > np.count_nonzero(np.eye(nd) / gh - J[:nd, :nd]))
+        filled += int(np.count_nonzero(A) > nnz)
         nzptr, nzidx, nzval = np.empty(2 * nd + 1, np.int64), np.empty(nd * nd, np.int64), np.empty(nd * nd)
         nq = (n - nd) * nd
         qptr, qidx, qval = np.empty(n - nd + 1, np.int64), np.empty(nq, np.int64), np.empty(nq)
@@ -235,7 +238,7 @@ def test_stage_solve_over_the_nonzeros_is_the_dense_solve_bit_for_bit():
             dense(A, piv, J, ref, nd, gh)
             solver._stage_solve(A, piv, got, nd, gh, nzptr, nzidx, nzval, qptr, qidx, qval)
             assert np.array_equal(got, ref), (trial, np.flatnonzero(got != ref))
-    assert swapped > 20 and filled > 20  # the pivoting and the fill-in were exercised
+    assert swapped > 150 and filled > 150  # most trials pivot and fill in
 
 
 @pytest.mark.parametrize(
