@@ -7,9 +7,11 @@ run's output blocked.
 
 The pool is started with :func:`die_with_parent` as its initializer (:func:`loky_kwargs`). It
 records the worker's parent pid (and the run's pid, passed by the run: if the run died before
-the worker started, the worker exits at once) and starts a daemon thread that polls ``os.getppid()`` every
-:data:`POLL_S` seconds; when the parent has gone (the worker is re-parented to init or to a
-sub-reaper, so the pid changes) the thread ends the worker with ``os._exit``. The resource
+the worker started, the worker exits at once) and starts a daemon thread that polls ``os.getppid()`` and
+the run every :data:`POLL_S` seconds; when the parent has gone (the worker is re-parented to init
+or to a sub-reaper, so the pid changes) or the run has exited (a zombie counts as exited: a
+worker that started in the moment between the run's death and its reaping has init as its
+parent from the start) the thread ends the worker with ``os._exit``. The resource
 tracker then sees its pipe close and exits by itself.
 
 Why a thread and not ``prctl(PR_SET_PDEATHSIG)``: Linux sends the death signal when the
@@ -37,19 +39,29 @@ _started = False
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs. A zombie (killed, not yet reaped by its parent) has exited:
+    ``os.kill(pid, 0)`` still finds it, so where there is a /proc its state is read too."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # exists, owned by someone else
         return True
-    return True
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
+            state = f.read().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return not os.path.exists("/proc/self/stat")  # gone since, where /proc exists
+    except (OSError, IndexError):
+        return True  # no /proc to ask: os.kill found it
+    return state not in ("Z", "X")
 
 
-def _watch(parent: int) -> None:
+def _watch(parent: int, run_pid: int | None) -> None:
+    """Poll every POLL_S s: end this worker when its parent changes or the run has exited."""
     stop = threading.Event()
     while not stop.wait(POLL_S):
-        if os.getppid() != parent:
+        if os.getppid() != parent or (run_pid is not None and not _alive(run_pid)):
             os._exit(1)  # the run is gone: nobody will read this worker's results
 
 
@@ -66,7 +78,9 @@ def die_with_parent(run_pid: int | None = None) -> None:
     parent = os.getppid()
     if run_pid is not None and parent != run_pid and not _alive(run_pid):
         os._exit(1)
-    threading.Thread(target=_watch, args=(parent,), name="explorer-parent-watch", daemon=True).start()
+    # the run is watched too, not only the parent: a worker that starts while the killed run is a
+    # zombie (re-parented already, not yet reaped) takes init as its parent, which never changes
+    threading.Thread(target=_watch, args=(parent, run_pid), name="explorer-parent-watch", daemon=True).start()
 
 
 def loky_kwargs() -> dict:

@@ -96,6 +96,47 @@ def test_workers_die_with_a_killed_run(tmp_path, one_step_study_file):
         run.stdout.close()
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+def test_a_zombie_run_counts_as_exited_and_its_workers_end():
+    """A killed run that its parent has not reaped yet is a zombie: ``os.kill(pid, 0)`` still
+    finds it. A worker that starts in that moment is re-parented to init already, so its parent
+    never changes again; before, it took the zombie for a live run and lived on (the kill -9
+    test failed so on a loaded machine). Now the zombie counts as exited, and a worker whose
+    run exits ends within a few polls even though its own parent stays the same."""
+    import signal
+    import time
+
+    from explorer.core import workers
+
+    run = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    worker = None
+    try:
+        assert workers._alive(run.pid)
+        os.kill(run.pid, signal.SIGKILL)
+        deadline = time.monotonic() + 10
+        while (
+            time.monotonic() < deadline
+            and Path(f"/proc/{run.pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
+        ):
+            time.sleep(0.01)
+        assert not workers._alive(run.pid), "a zombie is not a live run"
+        # a worker of that run whose parent (this process) lives on: it must end by the run
+        code = (
+            "import time; from explorer.core.workers import _watch; import threading; "
+            f"threading.Thread(target=_watch, args=({os.getpid()}, {run.pid}), daemon=True).start(); "
+            "time.sleep(30)"
+        )
+        worker = subprocess.Popen([sys.executable, "-c", code])
+        worker.wait(timeout=20)
+        assert worker.returncode == 1  # ended by the watch (os._exit(1)), not by its sleep
+    finally:
+        run.wait()
+        if worker is not None and worker.poll() is None:
+            worker.kill()
+            worker.wait()
+    assert workers._alive(os.getpid())
+
+
 def test_the_full_models_compiled_calls_release_the_gil():
     """The parent watch is a Python thread: it runs during a worker's simulation only if the
     integrator and the auxiliary histories, the long compiled calls of a run, release the GIL
