@@ -78,8 +78,9 @@ def die_with_parent(run_pid: int | None = None) -> None:
     parent = os.getppid()
     if run_pid is not None and parent != run_pid and not _alive(run_pid):
         os._exit(1)
-    # the run is watched too, not only the parent: a worker that starts while the killed run is a
-    # zombie (re-parented already, not yet reaped) takes init as its parent, which never changes
+    # the run is watched too, not only the parent: a worker whose parent is already init when it
+    # starts (the run killed, not yet reaped) exits above where /proc shows the zombie, and here
+    # once the run is reaped where there is no /proc, or in the instant before the run shows as one
     threading.Thread(target=_watch, args=(parent, run_pid), name="explorer-parent-watch", daemon=True).start()
 
 

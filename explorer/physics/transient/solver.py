@@ -5,7 +5,7 @@ method RODAS of Hairer & Wanner [1] (coefficients of rodas.f, METH = 1), with
 
 * a finite-difference Jacobian (and df/dt) once per step, reused for rejected steps;
 * a dense LU with partial pivoting written for small systems, whose substitutions skip the
-  zero entries of the factors (the same sums, bit for bit);
+  zero entries of the factors (the same sums, bit for bit while they are finite: :func:`_lu_solve`);
 * the predictive step-size controller of Gustafsson (as in [1] and rodas.f);
 * its 3rd-order dense output, used to sample the solution on a fixed output grid;
 * restarts at demand discontinuities (``breaks``), so no step straddles one.
