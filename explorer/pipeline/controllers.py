@@ -3,11 +3,12 @@
 * :func:`tune_tasks`: with ``[tuning] mode = "auto"`` each confirmed design's controller is
   tuned on the full model (:func:`explorer.analysis.control.tuning.tune_system`, a design is one job) before its
   tests run; the confirmation's tasks are rebuilt with the tuned controller, so the tuned gains
-  are part of every cache key. The jobs run in joblib's loky pool, the one the confirmation's
-  simulations use (``[execution] backend = "loky"``, ``jobs``), or in this process (serial,
-  one design, or a dask backend: the tuning's own batches are short); each design's result is
-  cached in ``cache/tuning/<key>.json`` (key: the design, the tests, the requirements, the
-  tuning settings and the code).
+  are part of every cache key. A design's tuning is one job (its own batches of runs are short
+  and depend on each other, so they stay together): in joblib's loky pool, the one the
+  confirmation's simulations use (``[execution] backend = "loky"``, ``jobs``), on the run's dask
+  cluster (``backend = "dask"``), or in this process (serial, or one design); each design's
+  result is cached in ``cache/tuning/<key>.json`` (key: the design, the tests, the requirements,
+  the tuning settings and the code).
 * :func:`stream_round`: a search round on the loky pool, streamed: each design's tests and band
   runs queued as soon as its own tuning is known, its band assembled as its last run arrives;
   the same records, stored in the same places, as the stages one after the other.
@@ -27,6 +28,7 @@ import json
 import math
 import queue
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -45,7 +47,7 @@ from explorer.inputs.study.tests import WORST_SUFFIX
 from explorer.physics.transient import StepTest
 from explorer.physics.unknowns import apply_unknowns, compensation_unknowns, nominal_values
 from explorer.pipeline.checks import checked_metric
-from explorer.pipeline.executors import _run_one, band_one, task_meta
+from explorer.pipeline.executors import _run_one, band_one, dask_calls, task_meta
 from explorer.pipeline.progress import Progress
 from explorer.pipeline.scheduling import stoppable_batches
 from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
@@ -176,6 +178,7 @@ def _tune_one(system, tests, requirements, spec) -> dict:
 
 
 def _parallel(backend: str, jobs: int, n: int) -> bool:
+    """Whether ``n`` jobs go to the loky pool (dask: :func:`explorer.pipeline.executors.dask_calls`)."""
     return backend == "loky" and jobs > 1 and n > 1
 
 
@@ -195,26 +198,31 @@ def tune_tasks(
     *,
     backend: str = "serial",
     jobs: int = 1,
+    scheduler: str | None = None,
     progress: bool | None = None,
 ) -> tuple[list[Task], dict]:
     """(tasks with each design's tuned controller, rank -> tuning record). ``tests``: the
     resolved ``[tests]``; ``requirements``: those in force. With ``[tuning] mode = "fixed"``
-    the tasks are returned as they are and each record says so. ``progress``: a bar of the
+    the tasks are returned as they are and each record says so. A design's tuning is one job:
+    on the loky pool, on the dask cluster (``scheduler``, or a LocalCluster: the run's,
+    :func:`explorer.pipeline.executors.dask_session`) or here. ``progress``: a bar of the
     designs tuned, on a terminal."""
     plan = _tuning_plan(study, tasks, tests, requirements, cache)
     if plan.args is None:
         return tasks, plan.records
     todo, records = plan.todo, plan.records
-    if _parallel(backend, jobs, len(todo)):  # in order, each as it is done (for the bar)
-        outs = Parallel(n_jobs=jobs, backend="loky", return_as="generator", **loky_kwargs())(
-            delayed(_tune_one)(s, *plan.args) for _r, _k, s in todo
-        )
-    else:
-        outs = (_tune_one(s, *plan.args) for _r, _k, s in todo)
-    with Progress(len(todo), progress, label="tuning", unit="design") as bar:
-        for (rank, key, _s), rec in zip(todo, outs):
-            records[rank] = plan.store(key, rec)
-            bar.step()
+    calls = (delayed(_tune_one)(s, *plan.args) for _r, _k, s in todo)
+    with ExitStack() as stack:
+        if _parallel(backend, jobs, len(todo)):  # in order, each as it is done (for the bar)
+            outs = Parallel(n_jobs=jobs, backend="loky", return_as="generator", **loky_kwargs())(calls)
+        elif backend == "dask" and len(todo) > 1:
+            outs = stack.enter_context(dask_calls(calls, jobs, scheduler))
+        else:
+            outs = (_tune_one(s, *plan.args) for _r, _k, s in todo)
+        with Progress(len(todo), progress, label="tuning", unit="design") as bar:
+            for (rank, key, _s), rec in zip(todo, outs, strict=True):
+                records[rank] = plan.store(key, rec)
+                bar.step()
     return _with_tuned_controllers(tasks, records), records
 
 
@@ -488,17 +496,19 @@ def band_simulations(
     known: dict | None = None,
     stop=None,
     progress: bool | None = None,
+    scheduler: str | None = None,
 ) -> dict:
     """Run (or read from the cache) every band run of ``tasks``' designs; ``{key: record}``, each
-    stored in the cache the moment it returns. ``known``: records already in hand (by key).
-    ``stop``: a threading.Event; once set, no further run is started (those finished are kept).
-    The run calls it early, in the background, as soon as the designs are known, so that the
-    pool does not idle while the optimiser and the confirmation's bookkeeping run here; the band
-    itself (:func:`band_results`) is assembled later from these records."""
+    stored in the cache the moment it returns (on the run's backend; ``scheduler``: dask's).
+    ``known``: records already in hand (by key). ``stop``: a threading.Event; once set, no
+    further run is started (those finished are kept). The run calls it early, in the
+    background, as soon as the designs are known, so that the pool does not idle while the
+    optimiser and the confirmation's bookkeeping run here; the band itself
+    (:func:`band_results`) is assembled later from these records."""
     if not study.unknowns.enabled or not tasks:
         return {}
     todo = _band_plan(study, tasks, tests, tuned)[3]
-    return _run_band_todo(todo, cache, backend, jobs, known, stop, progress)
+    return _run_band_todo(todo, cache, backend, jobs, known, stop, progress, scheduler)
 
 
 def _store_band(folder: Path, key: str, rec: dict) -> dict:
@@ -509,7 +519,14 @@ def _store_band(folder: Path, key: str, rec: dict) -> dict:
 
 
 def _run_band_todo(
-    todo, cache, backend: str, jobs: int, known: dict | None, stop=None, progress: bool | None = None
+    todo,
+    cache,
+    backend: str,
+    jobs: int,
+    known: dict | None,
+    stop=None,
+    progress: bool | None = None,
+    scheduler: str | None = None,
 ) -> dict:
     folder = cache.dir / "bands"
     recs: dict = {}
@@ -528,13 +545,18 @@ def _run_band_todo(
         bar.step()
 
     with bar:
-        if _parallel(backend, jobs, len(missing)):
+        if _parallel(backend, jobs, len(missing)) or (backend == "dask" and len(missing) > 1):
             for part in stoppable_batches(missing, stop):
-                outs = Parallel(
-                    n_jobs=jobs, backend="loky", batch_size=4, return_as="generator", **loky_kwargs()
-                )(delayed(band_one)(it.system, it.test) for it in part)
-                for it, rec in zip(part, outs):
-                    store(it, rec)
+                calls = (delayed(band_one)(it.system, it.test) for it in part)
+                with ExitStack() as stack:
+                    if backend == "dask":
+                        outs = stack.enter_context(dask_calls(calls, jobs, scheduler))
+                    else:
+                        outs = Parallel(
+                            n_jobs=jobs, backend="loky", batch_size=4, return_as="generator", **loky_kwargs()
+                        )(calls)
+                    for it, rec in zip(part, outs, strict=True):
+                        store(it, rec)
         else:
             for it in missing:
                 if stop is not None and stop.is_set():
@@ -554,6 +576,7 @@ def band_results(
     backend: str = "serial",
     jobs: int = 1,
     known: dict | None = None,
+    scheduler: str | None = None,
 ) -> dict:
     """rank -> :class:`explorer.analysis.control.bands.BandResult` of every design of ``tasks`` (their
     systems as confirmed, tuned or not); ``results``: the confirmation's records (the nominal
@@ -562,7 +585,7 @@ def band_results(
     if not study.unknowns.enabled:
         return {}
     labelled, per_rank, plan, todo = _band_plan(study, tasks, tests, tuned)
-    recs = _run_band_todo(todo, cache, backend, jobs, known)
+    recs = _run_band_todo(todo, cache, backend, jobs, known, scheduler=scheduler)
     out = {}
     for rank, d in per_rank.items():
         unknowns, sample = plan[rank]

@@ -10,6 +10,7 @@ datasheet of the same design costs no simulation.
 from __future__ import annotations
 
 import re
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ from explorer.core.units import DISPLAY_FACTOR as F
 from explorer.inputs.study.datasheet import DatasheetSettings
 from explorer.physics.transient import system_from_study
 from explorer.pipeline.cache import Cache
-from explorer.pipeline.executors import run_tasks
+from explorer.pipeline.executors import dask_session, run_tasks
 from explorer.pipeline.tasks import Task, code_version, task_key
 from explorer.plots.datasheet_page import write_datasheet
 
@@ -135,9 +136,12 @@ def write_design_datasheet(
     )
     # the slower sweeps ahead only on a pool: serially they would cost their runs and save nothing
     ahead = backend != "serial" and jobs > 1
-    ds = build_datasheet(
-        system, settings.spec, runner, name=name, reference=settings.reference, sweeps_ahead=ahead
-    )
+    with ExitStack() as stack:
+        if backend == "dask":  # the datasheet's rounds on one client (a run's own, when it has one)
+            stack.enter_context(dask_session(jobs, scheduler))
+        ds = build_datasheet(
+            system, settings.spec, runner, name=name, reference=settings.reference, sweeps_ahead=ahead
+        )
     ds.summary["tasks"] = stats.get("tasks", 0)
     ds.summary["computed"] = stats.get("computed", 0)
     if controller is not None:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 import tempfile
 import threading
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +35,8 @@ __all__ = [
     "pool_map",
     "loky_executor",
     "NoExecutor",
+    "dask_session",
+    "dask_calls",
 ]
 
 
@@ -82,10 +84,11 @@ def run_tasks(
 
     backend: "serial" (in this process), "loky" (joblib's process pool, ``jobs`` workers) or
     "dask" (joblib's dask backend on a dask.distributed cluster: ``scheduler`` address, or a
-    LocalCluster of ``jobs`` single-threaded workers when none is given). Under "loky", fewer
-    than ``min_parallel`` tasks to run go serial (results are identical either way). ``stop``
-    (a threading.Event, serial and loky): once set, no further task is started; those finished
-    are stored and returned. ``progress``: a bar named ``label`` on a terminal.
+    LocalCluster of ``jobs`` single-threaded workers when none is given; the run's own client
+    inside :func:`dask_session`). Under "loky", fewer than ``min_parallel`` tasks to run go
+    serial (results are identical either way). ``stop`` (a threading.Event): once set, no
+    further task is started (on loky and dask, no further batch of
+    :data:`~explorer.pipeline.scheduling.STOP_CHUNK`); those finished are stored and returned. ``progress``: a bar named ``label`` on a terminal.
     """
     todo, results = _split_cached(tasks, cache)
     bar = Progress(len(tasks), progress, label=label)
@@ -113,7 +116,7 @@ def run_tasks(
                     store(key, rec)
         elif backend == "dask":
             # a LocalCluster shares this file system; a remote one returns the histories
-            _run_dask(todo, store, jobs, scheduler, None if scheduler else cache.hist)
+            _run_dask(todo, store, jobs, scheduler, None if scheduler else cache.hist, stop)
         else:
             raise StudyError(f"unknown backend {backend!r}; choose 'serial', 'loky' or 'dask'")
     finally:
@@ -146,32 +149,126 @@ def runs_in_process(backend: str, jobs: int, n_todo: int, min_parallel: int) -> 
     return backend == "serial" or (backend == "loky" and (jobs < 2 or n_todo < min_parallel))
 
 
-def _run_dask(todo, store, jobs, scheduler, hist_dir):
+class _DaskSession:
+    """The run's dask client, opened on first use (a rerun that finds everything in the cache
+    starts no cluster) and closed with the session."""
+
+    def __init__(self, jobs: int, scheduler: str | None):
+        self.jobs, self.scheduler = jobs, scheduler
+        self.client = self.cluster = None
+        self.closed = False
+        self.lock = threading.Lock()
+
+    def get(self):
+        with self.lock:
+            if self.closed:  # a late caller (a background past its stop) opens nothing more
+                raise ExplorerError("the run's dask client is closed")
+            if self.client is None:
+                self.client, self.cluster = _open_dask(self.jobs, self.scheduler)
+            return self.client
+
+    def close(self) -> None:
+        with self.lock:
+            self.closed = True
+            client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+            _close_dask(client, cluster)
+
+
+#: the sessions open (:func:`dask_session`), innermost last: one list for the process, as a run
+#: is one per process (``explorer serve`` runs each job in a process of its own)
+_SESSIONS: list[_DaskSession] = []
+
+
+def _session(jobs: int, scheduler: str | None) -> _DaskSession | None:
+    """The open session for this scheduler and as many jobs, if any."""
+    for session in reversed(_SESSIONS):
+        if (session.scheduler, session.jobs) == (scheduler, jobs):
+            return session
+    return None
+
+
+@contextmanager
+def dask_session(jobs: int, scheduler: str | None):
+    """One dask client for a whole run: every dask call inside the ``with`` block, in any thread
+    (the tests, the tunings, the band runs, a datasheet's rounds), uses it, so that a
+    LocalCluster of ``jobs`` single-threaded workers starts once per run, not once per call
+    (spawning two workers and loading the model in them costs seconds each time), and a named
+    ``scheduler`` is connected to once. The client opens on first use; its workers and what they
+    have loaded stay until the block ends. Inside a session for the same cluster, it is that one."""
+    outer = _session(jobs, scheduler)
+    if outer is not None:
+        yield outer
+        return
+    session = _DaskSession(jobs, scheduler)
+    _SESSIONS.append(session)
+    try:
+        yield session
+    finally:
+        _SESSIONS.remove(session)
+        session.close()
+
+
+def _open_dask(jobs: int, scheduler: str | None):
+    """(client, cluster): a client of ``scheduler``, or of a new LocalCluster (then ``cluster``)."""
     from dask.distributed import (  # deferred: dask is heavy and only this backend needs it
         Client,
         LocalCluster,
     )
 
-    cluster = None
     if scheduler:
         try:
-            client = Client(scheduler, timeout="15s")
+            return Client(scheduler, timeout="15s", set_as_default=False), None
         except (OSError, TimeoutError) as exc:
             raise ExplorerError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
-    else:
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
+    cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None)
+    return Client(cluster, set_as_default=False), cluster
+
+
+def _close_dask(client, cluster) -> None:
     try:
-        with parallel_config(backend="dask"):
-            gen = Parallel(n_jobs=-1, return_as="generator_unordered")(
-                delayed(_run_one)(t, hist_dir) for t in todo
-            )
-            for key, rec in gen:
-                store(key, rec)
+        if client is not None:
+            client.close()
     finally:
-        client.close()
         if cluster is not None:
             cluster.close()
+
+
+@contextmanager
+def _dask_client(jobs: int, scheduler: str | None):
+    """The run's client (:func:`dask_session`) when it is for this scheduler and as many jobs,
+    else one of its own for the call."""
+    session = _session(jobs, scheduler)
+    if session is not None:
+        yield session.get()
+        return
+    client, cluster = _open_dask(jobs, scheduler)
+    try:
+        yield client
+    finally:
+        _close_dask(client, cluster)
+
+
+@contextmanager
+def dask_calls(calls, jobs: int, scheduler: str | None, *, ordered: bool = True):
+    """An iterator of the results of ``calls`` (joblib ``delayed`` calls) on a dask cluster (the
+    run's, or one for the block: :func:`_dask_client`), each as it arrives: in the order of
+    ``calls`` (``ordered``) or as each is done. Each result is the same function of the same
+    arguments as here. Leaving the ``with`` block (the last result read, a consumer that stops
+    early, an error) ends joblib's iteration here and now, which cancels the calls not yet run;
+    joblib's backend setting lasts only while the calls are handed to it."""
+    with _dask_client(jobs, scheduler) as client:
+        with parallel_config(backend="dask", client=client):
+            results = Parallel(n_jobs=-1, return_as="generator" if ordered else "generator_unordered")(calls)
+        with closing(results):
+            yield results
+
+
+def _run_dask(todo, store, jobs, scheduler, hist_dir, stop=None):
+    for part in stoppable_batches(todo, stop):  # as loky: a stop ends the work between batches
+        calls = (delayed(_run_one)(t, hist_dir) for t in part)
+        with dask_calls(calls, jobs, scheduler, ordered=False) as results:
+            for key, rec in results:
+                store(key, rec)
 
 
 def warm_worker() -> int:
@@ -196,18 +293,22 @@ def warm_worker() -> int:
     return os.getpid()
 
 
-def pool_map(backend: str, jobs: int):
-    """A ``map(fn, *iterables)`` (a list, in order) on the run's loky pool, for work of this
-    process that splits into independent calls (the search's surrogate fits, between rounds,
-    while the pool is idle); the builtin ``map`` for every other backend or one job. The
-    results are those of ``map``: each call is the same function of the same arguments."""
-    if backend != "loky" or jobs < 2:
+def pool_map(backend: str, jobs: int, scheduler: str | None = None):
+    """A ``map(fn, *iterables)`` (a list, in order) on the run's loky pool or dask cluster
+    (``scheduler``, or the run's LocalCluster), for work of this process that splits into
+    independent calls (the search's surrogate fits, between rounds, while the pool is idle); the
+    builtin ``map`` for the serial backend or one job. The results are those of ``map``: each
+    call is the same function of the same arguments."""
+    if backend not in ("loky", "dask") or jobs < 2:
         return map
 
     def on_pool(fn, *iterables):
         args = list(zip(*iterables))
         if len(args) < 2:
             return [fn(*a) for a in args]
+        if backend == "dask":
+            with dask_calls((delayed(fn)(*a) for a in args), jobs, scheduler) as results:
+                return list(results)
         return Parallel(n_jobs=jobs, backend="loky", **loky_kwargs())(delayed(fn)(*a) for a in args)
 
     return on_pool

@@ -11,11 +11,13 @@ the list of stages in :func:`_run` (:mod:`explorer.pipeline.stages`), each a fun
 from __future__ import annotations
 
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from explorer.core.outdir import OutputLock
+from explorer.pipeline.executors import dask_session
 from explorer.pipeline.memo import cached_report
 from explorer.pipeline.report.write import write_run_report
 from explorer.pipeline.run_context import RunContext, open_context
@@ -97,17 +99,21 @@ def run_pipeline(
             progress=progress,
             announce=announce,
         )
-        try:
-            return _run(ctx, report=report)
-        except KeyboardInterrupt:
-            # Ctrl-C: the background starts no further batch of simulations and ends with the one
-            # in flight (up to STOP_CHUNK runs: a second or two); after 30 s the run stops anyway:
-            # what the batch still stores are finished, atomically written, content-keyed records
-            ctx.cancel_background(timeout=30.0)
-            raise
-        except BaseException:
-            ctx.cancel_background(timeout=None)  # after an error: no write into out_dir once the lock is gone
-            raise
+        with ExitStack() as stack:
+            if ctx.backend == "dask":  # one client for the run, closed after the background ends
+                stack.enter_context(dask_session(ctx.jobs, ctx.scheduler))
+            try:
+                return _run(ctx, report=report)
+            except KeyboardInterrupt:
+                # Ctrl-C: the background starts no further batch of simulations and ends with the one
+                # in flight (up to STOP_CHUNK runs: a second or two); after 30 s the run stops anyway:
+                # what the batch still stores are finished, atomically written, content-keyed records
+                ctx.cancel_background(timeout=30.0)
+                raise
+            except BaseException:
+                # after an error: no write into out_dir once the lock is gone
+                ctx.cancel_background(timeout=None)
+                raise
 
 
 def _run(ctx: RunContext, *, report: bool) -> PipelineResult:

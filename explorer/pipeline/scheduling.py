@@ -16,8 +16,12 @@ first, in the same order. Two rules keep it safe, and :mod:`explorer.pipeline.ru
 
 The closed loop's rounds come before the background, and use the pool from this process:
 on loky a round is streamed (:func:`explorer.pipeline.controllers.stream_round`, through
-:func:`explorer.pipeline.executors.loky_executor`), and the surrogate's fits between rounds are
-mapped on it (:func:`explorer.pipeline.executors.pool_map`); nothing else holds the pool then.
+:func:`explorer.pipeline.executors.loky_executor`); on dask it runs stage by stage, each stage's
+jobs on the cluster (the designs' tunings, their tests, their band runs); on either, the
+surrogate's fits between rounds are mapped on the pool
+(:func:`explorer.pipeline.executors.pool_map`); nothing else holds the pool then. A dask run
+has one client throughout (:func:`explorer.pipeline.executors.dask_session`): its LocalCluster
+starts once, on first use, and ends after the background.
 
 Ctrl-C sets the run's stop event: the background starts no further batch of
 :data:`STOP_CHUNK` simulations (aborting a joblib batch from another thread races its callbacks,

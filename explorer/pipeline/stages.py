@@ -38,7 +38,13 @@ from explorer.pipeline.controllers import (
     tune_tasks,
 )
 from explorer.pipeline.datasheets import run_datasheets
-from explorer.pipeline.executors import NoExecutor, loky_executor, pool_map, prewarm, run_tasks
+from explorer.pipeline.executors import (
+    NoExecutor,
+    loky_executor,
+    pool_map,
+    prewarm,
+    run_tasks,
+)
 from explorer.pipeline.memo import cached_optimise, surrogate_memo
 from explorer.pipeline.robustness import robust_stage
 from explorer.pipeline.run_context import Answer, Bands, Confirmation, Optimum, Plan, RunContext, Survey
@@ -86,6 +92,7 @@ def _tune(ctx: RunContext, tasks: list, here: bool = False):
         ctx.cache,
         backend="serial" if here else ctx.backend,
         jobs=1 if here else ctx.jobs,
+        scheduler=ctx.scheduler,
         progress=ctx.progress,
     )
 
@@ -175,7 +182,7 @@ def search_stage(ctx: RunContext, survey: Survey) -> tuple[Plan, object]:
         cost_estimate=cost,
         log=ctx.say,
         memo=surrogate_memo(ctx.out / "cache"),
-        map_fn=pool_map(ctx.backend, ctx.jobs),
+        map_fn=pool_map(ctx.backend, ctx.jobs, ctx.scheduler),
     )
     if robust is not None:  # the recommendation is made from every design the search confirmed
         confirmed = [int(r) for rd in result.rounds for r in rd.ranks]
@@ -223,7 +230,7 @@ def _evaluate_round(ctx: RunContext, rows, done: Plan, beside=()) -> list:
 def _staged_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound:
     """A search round stage by stage: the tuning of every design (and ``beside``'s), then the
     tests, then the band runs, each stage on the run's backend."""
-    kw = dict(backend=ctx.backend, jobs=ctx.jobs)
+    kw = dict(backend=ctx.backend, jobs=ctx.jobs, scheduler=ctx.scheduler)
     with ctx.timed("tuning_s"):
         both, tuned = _tune(ctx, tasks + beside)
     mine = both[: len(tasks)]
@@ -232,7 +239,6 @@ def _staged_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound:
             mine,
             ctx.cache,
             **kw,
-            scheduler=ctx.scheduler,
             progress=ctx.progress,
             min_parallel=ctx.min_parallel,
             stop=ctx.stop,
@@ -247,8 +253,11 @@ def _staged_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound:
 
 def _stream_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound | None:
     """:func:`explorer.pipeline.controllers.stream_round` of a search round on the run's loky
-    pool (two jobs or more); None where the round runs stage by stage instead (serial, dask,
-    one job, or a joblib that does not expose its pool), with the same records."""
+    pool (two jobs or more); None where the round runs stage by stage instead (serial, one job,
+    dask, or a joblib that does not expose its pool), with the same records. On dask, stage by
+    stage measured faster than streamed: a streamed round is one dask task per simulation
+    (about 20 ms each), where joblib's dask backend batches them (the paper study's loop, 2
+    workers: 157 s staged, 183 s streamed)."""
     if ctx.backend != "loky" or ctx.jobs < 2:
         return None
     with ExitStack() as stack:
@@ -296,6 +305,7 @@ def pool_stage(ctx: RunContext, plan: Plan) -> PoolWork:
                 plan.tuned,
                 backend=ctx.backend,
                 jobs=ctx.jobs,
+                scheduler=ctx.scheduler,
                 stop=ctx.stop,
                 progress=ctx.progress,
             )
@@ -448,6 +458,7 @@ def bands_stage(
             backend=ctx.backend,
             jobs=ctx.jobs,
             known=known,
+            scheduler=ctx.scheduler,
         )
     confirmed = add_tuning_columns(confirmation.confirmed, tuned)
     confirmed = add_band_columns(confirmed, bands, ctx.requirements)

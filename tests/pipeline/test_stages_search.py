@@ -3,13 +3,14 @@ model until top_k pass on every repeat and across the band; the answer and its t
 row checked by rerunning the study it relaxes."""
 
 import json
+import os
 
 import pandas as pd
 import pytest
 from helpers.study_files import SMALL_AUTO, SMALL_GRID
 
 import explorer
-from explorer.pipeline import run_pipeline
+from explorer.pipeline import controllers, executors, run_pipeline
 
 STUDY = f"""
 [study]
@@ -170,17 +171,35 @@ def _tables_without_clocks(out) -> dict:
     return got
 
 
+def _pool_study(tmp_path, name):
+    """SMALL_AUTO with two designs to find, a small budget and rounds of two."""
+    p = tmp_path / f"{name}.toml"
+    p.write_text(
+        SMALL_AUTO.replace('name = "small_auto"', f'name = "{name}"').replace("top_k = 1", "top_k = 2")
+        + "[search]\nbudget = 150\nround_size = 2\n"
+    )
+    return explorer.load_study(p)
+
+
+def _assert_same_loop(tmp_path, runs, other):
+    """The ``other`` backend's loop is the serial one's: rounds, outcomes, tables and answer."""
+    s, o = runs["serial"].search, runs[other].search
+    assert s.n_rounds >= 2 and [rd.ranks for rd in o.rounds] == [rd.ranks for rd in s.rounds]
+    assert o.simulations == s.simulations and o.passing == s.passing and o.stop == s.stop
+    a, b = _tables_without_clocks(tmp_path / "serial"), _tables_without_clocks(tmp_path / other)
+    for name in a:
+        pd.testing.assert_frame_equal(a[name], b[name], obj=name)
+    rec = {k: json.loads((tmp_path / k / "recommendation.json").read_text()) for k in runs}
+    for field in ("status", "design", "trade_offs"):
+        assert rec[other][field] == rec["serial"][field], field
+
+
 @pytest.mark.slow
 def test_the_loop_on_the_pool_streams_its_rounds_and_answers_as_the_serial_loop(tmp_path):
     """On loky each round is streamed (a design's tests and band runs start as soon as its own
     tuning is known; its band is assembled while the pool runs the others'): the rounds, the
     outcomes, the tables and the answer are the serial loop's, value for value."""
-    p = tmp_path / "pool.toml"
-    p.write_text(
-        SMALL_AUTO.replace('name = "small_auto"', 'name = "pool"').replace("top_k = 1", "top_k = 2")
-        + "[search]\nbudget = 150\nround_size = 2\n"
-    )
-    study = explorer.load_study(p)
+    study = _pool_study(tmp_path, "pool")
     runs = {
         backend: run_pipeline(
             study, tmp_path / backend, backend=backend, jobs=2, report=False, progress=False
@@ -189,13 +208,32 @@ def test_the_loop_on_the_pool_streams_its_rounds_and_answers_as_the_serial_loop(
     }
     assert "search_rounds_s" in runs["loky"].timings  # streamed on the pool
     assert "search_rounds_s" not in runs["serial"].timings  # stage by stage
-    s, lk = runs["serial"].search, runs["loky"].search
-    assert s.n_rounds >= 2 and [rd.ranks for rd in lk.rounds] == [rd.ranks for rd in s.rounds]
-    assert lk.simulations == s.simulations and lk.passing == s.passing and lk.stop == s.stop
-    a, b = _tables_without_clocks(tmp_path / "serial"), _tables_without_clocks(tmp_path / "loky")
-    for name in a:
-        pd.testing.assert_frame_equal(a[name], b[name], obj=name)
-    rec = {k: json.loads((tmp_path / k / "recommendation.json").read_text()) for k in runs}
-    assert rec["loky"]["status"] == rec["serial"]["status"]
-    assert rec["loky"]["design"] == rec["serial"]["design"]
-    assert rec["loky"]["trade_offs"] == rec["serial"]["trade_offs"]
+    _assert_same_loop(tmp_path, runs, "loky")
+
+
+@pytest.mark.slow
+def test_the_loop_on_dask_tunes_on_the_workers_and_answers_as_the_serial_loop(tmp_path, monkeypatch):
+    """On dask a round runs stage by stage, each stage's jobs on the cluster: the designs'
+    tunings (most of a round's simulations), then their tests, then their band runs. The answer
+    is the serial loop's, value for value; no design is tuned in this process (before, it tuned
+    every design itself); the run opens one cluster, not one per call."""
+    study = _pool_study(tmp_path, "dask")
+    opened, tuned_here = [], {}
+    real_open, real_tune = executors._open_dask, controllers._tune_one
+    monkeypatch.setattr(executors, "_open_dask", lambda *a: opened.append(a) or real_open(*a))
+
+    def spy(*args):  # sent to a worker, it appends to the worker's copy of the list
+        here.append(os.getpid())
+        return real_tune(*args)
+
+    runs = {}
+    for backend in ("dask", "serial"):
+        here = tuned_here[backend] = []
+        monkeypatch.setattr(controllers, "_tune_one", spy)
+        runs[backend] = run_pipeline(
+            study, tmp_path / backend, backend=backend, jobs=2, report=False, progress=False
+        )
+    assert opened == [(2, None)]  # one LocalCluster of 2 workers for the whole run
+    assert tuned_here["dask"] == []  # every design tuned on the cluster
+    assert len(tuned_here["serial"]) == len(runs["serial"].tuned)  # the spy sees a tuning here
+    _assert_same_loop(tmp_path, runs, "dask")
