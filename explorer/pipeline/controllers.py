@@ -28,7 +28,7 @@ import json
 import math
 import queue
 import time
-from contextlib import ExitStack
+from contextlib import ExitStack, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -47,7 +47,7 @@ from explorer.inputs.study.tests import WORST_SUFFIX
 from explorer.physics.transient import StepTest
 from explorer.physics.unknowns import apply_unknowns, compensation_unknowns, nominal_values
 from explorer.pipeline.checks import checked_metric
-from explorer.pipeline.executors import _run_one, band_one, dask_calls, task_meta
+from explorer.pipeline.executors import _run_one, band_one, dask_calls, dask_session, task_meta
 from explorer.pipeline.progress import Progress
 from explorer.pipeline.scheduling import stoppable_batches
 from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
@@ -545,18 +545,25 @@ def _run_band_todo(
         bar.step()
 
     with bar:
-        if _parallel(backend, jobs, len(missing)) or (backend == "dask" and len(missing) > 1):
-            for part in stoppable_batches(missing, stop):
-                calls = (delayed(band_one)(it.system, it.test) for it in part)
-                with ExitStack() as stack:
-                    if backend == "dask":
-                        outs = stack.enter_context(dask_calls(calls, jobs, scheduler))
-                    else:
-                        outs = Parallel(
-                            n_jobs=jobs, backend="loky", batch_size=4, return_as="generator", **loky_kwargs()
-                        )(calls)
-                    for it, rec in zip(part, outs, strict=True):
-                        store(it, rec)
+        dask = backend == "dask" and len(missing) > 1
+        if _parallel(backend, jobs, len(missing)) or dask:
+            # on dask, the batches on one client: the run's, or one for this call (outside a run)
+            with dask_session(jobs, scheduler) if dask else nullcontext():
+                for part in stoppable_batches(missing, stop):
+                    calls = (delayed(band_one)(it.system, it.test) for it in part)
+                    with ExitStack() as stack:
+                        if dask:
+                            outs = stack.enter_context(dask_calls(calls, jobs, scheduler))
+                        else:
+                            outs = Parallel(
+                                n_jobs=jobs,
+                                backend="loky",
+                                batch_size=4,
+                                return_as="generator",
+                                **loky_kwargs(),
+                            )(calls)
+                        for it, rec in zip(part, outs, strict=True):
+                            store(it, rec)
         else:
             for it in missing:
                 if stop is not None and stop.is_set():

@@ -264,11 +264,13 @@ def dask_calls(calls, jobs: int, scheduler: str | None, *, ordered: bool = True)
 
 
 def _run_dask(todo, store, jobs, scheduler, hist_dir, stop=None):
-    for part in stoppable_batches(todo, stop):  # as loky: a stop ends the work between batches
-        calls = (delayed(_run_one)(t, hist_dir) for t in part)
-        with dask_calls(calls, jobs, scheduler, ordered=False) as results:
-            for key, rec in results:
-                store(key, rec)
+    # the batches on one client: the run's, or one for this call (outside a run)
+    with dask_session(jobs, scheduler):
+        for part in stoppable_batches(todo, stop):  # as loky: a stop ends the work between batches
+            calls = (delayed(_run_one)(t, hist_dir) for t in part)
+            with dask_calls(calls, jobs, scheduler, ordered=False) as results:
+                for key, rec in results:
+                    store(key, rec)
 
 
 def warm_worker() -> int:
