@@ -28,7 +28,7 @@ import json
 import math
 import queue
 import time
-from contextlib import ExitStack, nullcontext
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -212,17 +212,18 @@ def tune_tasks(
         return tasks, plan.records
     todo, records = plan.todo, plan.records
     calls = (delayed(_tune_one)(s, *plan.args) for _r, _k, s in todo)
-    with ExitStack() as stack:
-        if _parallel(backend, jobs, len(todo)):  # in order, each as it is done (for the bar)
-            outs = Parallel(n_jobs=jobs, backend="loky", return_as="generator", **loky_kwargs())(calls)
-        elif backend == "dask" and len(todo) > 1:
-            outs = stack.enter_context(dask_calls(calls, jobs, scheduler))
-        else:
-            outs = (_tune_one(s, *plan.args) for _r, _k, s in todo)
-        with Progress(len(todo), progress, label="tuning", unit="design") as bar:
-            for (rank, key, _s), rec in zip(todo, outs, strict=True):
-                records[rank] = plan.store(key, rec)
-                bar.step()
+    if _parallel(backend, jobs, len(todo)):  # in order, each as it is done (for the bar)
+        where = nullcontext(
+            Parallel(n_jobs=jobs, backend="loky", return_as="generator", **loky_kwargs())(calls)
+        )
+    elif backend == "dask" and len(todo) > 1:
+        where = dask_calls(calls, jobs, scheduler)
+    else:
+        where = nullcontext(_tune_one(s, *plan.args) for _r, _k, s in todo)
+    with where as outs, Progress(len(todo), progress, label="tuning", unit="design") as bar:
+        for (rank, key, _s), rec in zip(todo, outs, strict=True):
+            records[rank] = plan.store(key, rec)
+            bar.step()
     return _with_tuned_controllers(tasks, records), records
 
 
@@ -551,17 +552,19 @@ def _run_band_todo(
             with dask_session(jobs, scheduler) if dask else nullcontext():
                 for part in stoppable_batches(missing, stop):
                     calls = (delayed(band_one)(it.system, it.test) for it in part)
-                    with ExitStack() as stack:
-                        if dask:
-                            outs = stack.enter_context(dask_calls(calls, jobs, scheduler))
-                        else:
-                            outs = Parallel(
+                    with (
+                        dask_calls(calls, jobs, scheduler)
+                        if dask
+                        else nullcontext(
+                            Parallel(
                                 n_jobs=jobs,
                                 backend="loky",
                                 batch_size=4,
                                 return_as="generator",
                                 **loky_kwargs(),
                             )(calls)
+                        )
+                    ) as outs:
                         for it, rec in zip(part, outs, strict=True):
                             store(it, rec)
         else:

@@ -88,7 +88,8 @@ def run_tasks(
     inside :func:`dask_session`). Under "loky", fewer than ``min_parallel`` tasks to run go
     serial (results are identical either way). ``stop`` (a threading.Event): once set, no
     further task is started (on loky and dask, no further batch of
-    :data:`~explorer.pipeline.scheduling.STOP_CHUNK`); those finished are stored and returned. ``progress``: a bar named ``label`` on a terminal.
+    :data:`~explorer.pipeline.scheduling.STOP_CHUNK`); those finished are stored and returned.
+    ``progress``: a bar named ``label`` on a terminal.
     """
     todo, results = _split_cached(tasks, cache)
     bar = Progress(len(tasks), progress, label=label)
@@ -299,9 +300,9 @@ def pool_map(backend: str, jobs: int, scheduler: str | None = None):
     """A ``map(fn, *iterables)`` (a list, in order) on the run's loky pool or dask cluster
     (``scheduler``, or the run's LocalCluster), for work of this process that splits into
     independent calls (the search's surrogate fits, between rounds, while the pool is idle); the
-    builtin ``map`` for the serial backend or one job. The results are those of ``map``: each
-    call is the same function of the same arguments."""
-    if backend not in ("loky", "dask") or jobs < 2:
+    builtin ``map`` for the serial backend or one loky job (as the tunings and band runs). The
+    results are those of ``map``: each call is the same function of the same arguments."""
+    if backend == "serial" or (backend == "loky" and jobs < 2):
         return map
 
     def on_pool(fn, *iterables):

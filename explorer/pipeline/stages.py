@@ -38,13 +38,7 @@ from explorer.pipeline.controllers import (
     tune_tasks,
 )
 from explorer.pipeline.datasheets import run_datasheets
-from explorer.pipeline.executors import (
-    NoExecutor,
-    loky_executor,
-    pool_map,
-    prewarm,
-    run_tasks,
-)
+from explorer.pipeline.executors import NoExecutor, loky_executor, pool_map, prewarm, run_tasks
 from explorer.pipeline.memo import cached_optimise, surrogate_memo
 from explorer.pipeline.robustness import robust_stage
 from explorer.pipeline.run_context import Answer, Bands, Confirmation, Optimum, Plan, RunContext, Survey
