@@ -9,9 +9,10 @@
   cluster (``backend = "dask"``), or in this process (serial, or one design); each design's
   result is cached in ``cache/tuning/<key>.json`` (key: the design, the tests, the requirements,
   the tuning settings and the code).
-* :func:`stream_round`: a search round on the loky pool, streamed: each design's tests and band
-  runs queued as soon as its own tuning is known, its band assembled as its last run arrives;
-  the same records, stored in the same places, as the stages one after the other.
+* :func:`stream_round`: a search round on the loky pool or the dask cluster, streamed: each
+  design's tests and band runs queued as soon as its own tuning is known (on dask several to a
+  task), its band assembled as its last run arrives; the same records, stored in the same
+  places, as the stages one after the other.
 * :func:`band_results`: with ``[unknowns] enabled`` every confirmed design's tests also run at
   the Sobol sample of the unknowns (:mod:`explorer.analysis.control.bands`); the nominal point is the
   confirmation's own run. Runs cached in ``cache/bands/<key>.json``.
@@ -299,6 +300,8 @@ def stream_round(
     *,
     beside: list[Task] = (),
     progress: bool | None = None,
+    chunk: int = 1,
+    shared_files: bool = True,
 ) -> StreamedRound:
     """A search round on a pool, streamed: each design's tuning first, then, as each tuning
     arrives, that design's tests and band runs, all in the pool's one queue (behind the tunings
@@ -310,9 +313,15 @@ def stream_round(
     arguments), stored where they store them, each the moment it arrives, so that those stages
     (a rerun, a resumed run) read them back; each band is :func:`band_results` of its design.
 
-    ``executor()``: the pool as a ``concurrent.futures`` executor, asked for only when there is
-    something to run. ``beside``: tasks of other designs tuned in the same queue, not run. A
-    call that raises, or Ctrl-C, cancels what has not started and raises."""
+    ``executor()``: the pool as a ``concurrent.futures`` executor (or anything whose ``submit``
+    returns futures with ``add_done_callback``, ``result`` and ``cancel``: a dask client's),
+    asked for only when there is something to run. ``beside``: tasks of other designs tuned in
+    the same queue, not run. ``chunk``: a design's tests and band runs go to the pool ``chunk``
+    at a time, each group one call run in turn (:func:`_run_calls`; on dask, where a task costs
+    more than a 20 ms run's share of its overhead); each run's record is the same either way.
+    ``shared_files``: the workers write the time histories into the cache themselves (every
+    local pool); else the histories travel back with the records (a remote cluster). A call
+    that raises, or Ctrl-C, cancels what has not started and raises."""
     every = list(tasks) + list(beside)
     plan = _tuning_plan(study, every, tests, requirements, cache)
     records = plan.records
@@ -338,10 +347,10 @@ def stream_round(
     def controlled(ts, rank):
         return _with_tuned_controllers(ts, {rank: records[rank]}) if tuning else list(ts)
 
-    def need(rank, key, store, read, fn, *args, what):
+    def need(rank, key, store, read, fresh, fn, *args, what):
         """The design needs the record ``key``: in ``store`` (this round's records), stored
-        before (``read(key)``), in the pool for another design, or submitted now (``fn(*args)``);
-        a key asked for twice runs once."""
+        before (``read(key)``), in the pool for another design, or to run (``fn(*args)``,
+        appended to ``fresh``); a key asked for twice runs once."""
         if key not in store and key not in waiting:
             rec = read(key)
             if rec is not None:
@@ -354,23 +363,55 @@ def stream_round(
         else:
             waiting[key] = [rank]
             left[rank] += 1
-            submit(fn, *args, what=what)
+            fresh.append((fn, args, what))
 
     def read_band(key):
         return _read(band_dir / f"{key}.json")
 
+    hist_dir = cache.hist if shared_files else None
+
     def follow(rank):
-        """The design's tests and band runs, once its controller is known."""
+        """The design's tests and band runs, once its controller is known: to the pool in
+        groups of ``chunk``."""
         design = designs[rank] = controlled(by_rank[rank], rank)
         left[rank] = 0
+        fresh: list = []
         for t in design:
-            need(rank, t.key, out.results, cache.get, _run_one, t, cache.hist, what=("run", t))
+            need(rank, t.key, out.results, cache.get, fresh, _run_one, t, hist_dir, what=("run", t))
         if study.unknowns.enabled:
             for it in _band_plan(study, design, tests, {rank: records[rank]})[3]:
                 need(
-                    rank, it.key, out.band_records, read_band, band_one, it.system, it.test, what=("band", it)
+                    rank,
+                    it.key,
+                    out.band_records,
+                    read_band,
+                    fresh,
+                    band_one,
+                    it.system,
+                    it.test,
+                    what=("band", it),
+                )
+        if chunk <= 1:
+            for fn, args, what in fresh:
+                submit(fn, *args, what=what)
+        else:
+            for i in range(0, len(fresh), chunk):
+                group = fresh[i : i + chunk]
+                submit(
+                    _run_calls, [(fn, args) for fn, args, _ in group], what=("calls", [w for *_, w in group])
                 )
         arrived(rank, 0)
+
+    def landed(kind, item, value):
+        """A test's or a band run's record: stored, and counted for every design waiting for it."""
+        if kind == "run":
+            key, rec = value
+            out.results[key] = cache.put(key, rec, task_meta(item))
+        else:
+            key = item.key
+            out.band_records[key] = _store_band(band_dir, key, value)
+        for rank in waiting.pop(key):
+            arrived(rank)
 
     def arrived(rank, n=1):
         left[rank] -= n
@@ -403,14 +444,11 @@ def stream_round(
                 if rank in by_rank:
                     follow(rank)
                 continue
-            if kind == "run":
-                key, rec = value
-                out.results[key] = cache.put(key, rec, task_meta(item))
+            if kind == "calls":
+                for (kind_i, item_i), value_i in zip(item, value, strict=True):
+                    landed(kind_i, item_i, value_i)
             else:
-                key = item.key
-                out.band_records[key] = _store_band(band_dir, key, value)
-            for rank in waiting.pop(key):
-                arrived(rank)
+                landed(kind, item, value)
     except BaseException:
         for fut in pending:
             fut.cancel()  # what has not started; what runs ends in its worker, unstored
@@ -419,6 +457,11 @@ def stream_round(
         bar.close()
     out.tasks = _with_tuned_controllers(every, records) if tuning else every
     return out
+
+
+def _run_calls(calls) -> list:
+    """Several calls as one task of a pool, in turn: ``[(fn, args), ...]`` -> their values."""
+    return [fn(*args) for fn, args in calls]
 
 
 def _fixed_record(system) -> dict:

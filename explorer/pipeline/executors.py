@@ -37,6 +37,8 @@ __all__ = [
     "NoExecutor",
     "dask_session",
     "dask_calls",
+    "dask_executor",
+    "DASK_STREAM_CHUNK",
 ]
 
 
@@ -262,6 +264,34 @@ def dask_calls(calls, jobs: int, scheduler: str | None, *, ordered: bool = True)
             results = Parallel(n_jobs=-1, return_as="generator" if ordered else "generator_unordered")(calls)
         with closing(results):
             yield results
+
+
+#: runs per dask task in a streamed round (:func:`explorer.pipeline.controllers.stream_round`):
+#: a task of the dask scheduler costs milliseconds of this process and of the workers, a large
+#: share of a 20-40 ms run, and 8 runs (a fraction of a second) still leave the next design's
+#: work to fill a worker the moment it is free
+DASK_STREAM_CHUNK = 8
+
+
+class _DaskSubmit:
+    """A dask client as the executor :func:`explorer.pipeline.controllers.stream_round` submits
+    to: ``submit(fn, *args)`` is a dask future of the call (never merged with an identical one:
+    ``pure=False``), which has ``add_done_callback``, ``result`` and ``cancel``."""
+
+    def __init__(self, client):
+        self.client = client
+
+    def submit(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False)
+
+
+@contextmanager
+def dask_executor(jobs: int, scheduler: str | None):
+    """The run's dask client (:func:`dask_session`), or one for the block, as an executor: for
+    work whose next calls depend on the results of earlier ones (a search round, streamed). The
+    scheduler runs what was submitted first first, as loky's queue does."""
+    with _dask_client(jobs, scheduler) as client:
+        yield _DaskSubmit(client)
 
 
 def _run_dask(todo, store, jobs, scheduler, hist_dir, stop=None):

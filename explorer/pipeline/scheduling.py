@@ -15,9 +15,10 @@ first, in the same order. Two rules keep it safe, and :mod:`explorer.pipeline.ru
   :meth:`Background.second` has returned.
 
 The closed loop's rounds come before the background, and use the pool from this process:
-on loky a round is streamed (:func:`explorer.pipeline.controllers.stream_round`, through
-:func:`explorer.pipeline.executors.loky_executor`); on dask it runs stage by stage, each stage's
-jobs on the cluster (the designs' tunings, their tests, their band runs); on either, the
+a round is streamed (:func:`explorer.pipeline.controllers.stream_round`, through
+:func:`explorer.pipeline.executors.loky_executor` or
+:func:`explorer.pipeline.executors.dask_executor`; on dask a design's tests and band runs go
+:data:`~explorer.pipeline.executors.DASK_STREAM_CHUNK` to a task); on either, the
 surrogate's fits between rounds are mapped on the pool
 (:func:`explorer.pipeline.executors.pool_map`); nothing else holds the pool then. A dask run
 has one client throughout (:func:`explorer.pipeline.executors.dask_session`): its LocalCluster

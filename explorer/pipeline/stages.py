@@ -12,6 +12,7 @@ from __future__ import annotations
 import zipfile
 from contextlib import ExitStack
 from dataclasses import dataclass
+from functools import partial
 
 from explorer.analysis.designs.drive_remnant import (
     NULL_STATE_COLUMNS,
@@ -38,7 +39,15 @@ from explorer.pipeline.controllers import (
     tune_tasks,
 )
 from explorer.pipeline.datasheets import run_datasheets
-from explorer.pipeline.executors import NoExecutor, loky_executor, pool_map, prewarm, run_tasks
+from explorer.pipeline.executors import (
+    DASK_STREAM_CHUNK,
+    NoExecutor,
+    dask_executor,
+    loky_executor,
+    pool_map,
+    prewarm,
+    run_tasks,
+)
 from explorer.pipeline.memo import cached_optimise, surrogate_memo
 from explorer.pipeline.robustness import robust_stage
 from explorer.pipeline.run_context import Answer, Bands, Confirmation, Optimum, Plan, RunContext, Survey
@@ -194,7 +203,7 @@ def _evaluate_round(ctx: RunContext, rows, done: Plan, beside=()) -> list:
     study = ctx.study
     ctx.say(f"search: {len(rows)} designs through the full model ...")
     tasks = build_tasks(study, rows, ctx.tests, len(rows))
-    # on the pool, each design's runs as soon as its tuning is known; else stage by stage
+    # on the pool (loky, dask), each design's runs as soon as its tuning is known; else stage by stage
     made = _stream_round(ctx, tasks, list(beside)) or _staged_round(ctx, tasks, list(beside))
     ranks = {t.rank for t in tasks}
     tasks = made.tasks[: len(tasks)]
@@ -247,13 +256,15 @@ def _staged_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound:
 
 def _stream_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound | None:
     """:func:`explorer.pipeline.controllers.stream_round` of a search round on the run's loky
-    pool (two jobs or more); None where the round runs stage by stage instead (serial, one job,
-    dask, or a joblib that does not expose its pool), with the same records. On dask, stage by
-    stage measured faster than streamed: a streamed round is one dask task per simulation
-    (about 20 ms each), where joblib's dask backend batches them (the paper study's loop, 2
-    workers: 157 s staged, 183 s streamed)."""
-    if ctx.backend != "loky" or ctx.jobs < 2:
+    pool (two jobs or more) or on its dask cluster; None where the round runs stage by stage
+    instead (serial, one loky job, or a joblib that does not expose its pool), with the same
+    records. On dask a design's tests and band runs go DASK_STREAM_CHUNK to a task: one task
+    per run (about 20 ms each) measured slower than stage by stage (the paper study's loop, 2
+    workers: 183 s against 157 s)."""
+    dask = ctx.backend == "dask"
+    if not dask and (ctx.backend != "loky" or ctx.jobs < 2):
         return None
+    opener = partial(dask_executor, ctx.jobs, ctx.scheduler) if dask else partial(loky_executor, ctx.jobs)
     with ExitStack() as stack:
         try:
             with ctx.timed("search_rounds_s"):
@@ -263,9 +274,11 @@ def _stream_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound |
                     ctx.tests,
                     ctx.requirements,
                     ctx.cache,
-                    lambda: stack.enter_context(loky_executor(ctx.jobs)),
+                    lambda: stack.enter_context(opener()),
                     beside=beside,
                     progress=ctx.progress,
+                    chunk=DASK_STREAM_CHUNK if dask else 1,
+                    shared_files=not (dask and ctx.scheduler),
                 )
         except NoExecutor:
             return None  # raised before anything was submitted

@@ -67,7 +67,7 @@ def _same_bands(a: dict, b: dict) -> bool:
     return True
 
 
-def _streamed(study, tests, reqs, tasks, cache, make=lambda: ThreadPoolExecutor(2)):
+def _streamed(study, tests, reqs, tasks, cache, make=lambda: ThreadPoolExecutor(2), **kw):
     asked = []
     with ExitStack() as stack:
 
@@ -75,15 +75,49 @@ def _streamed(study, tests, reqs, tasks, cache, make=lambda: ThreadPoolExecutor(
             asked.append(1)
             return stack.enter_context(make())
 
-        out = stream_round(study, tasks, tests, reqs, cache, executor, progress=False)
+        out = stream_round(study, tasks, tests, reqs, cache, executor, progress=False, **kw)
     return out, len(asked)
 
 
-def test_a_streamed_round_makes_the_records_of_the_rounds_stages(tmp_path, round_inputs, monkeypatch):
+class _Counting(ThreadPoolExecutor):
+    """A pool that counts what is submitted to it, by function name."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.calls = []
+
+    def submit(self, fn, *args, **kw):
+        self.calls.append(fn.__name__)
+        return super().submit(fn, *args, **kw)
+
+
+# one run per call, each worker writing its histories (loky); or a design's runs two to a call,
+# each history sent back with its record (a remote dask cluster): the same records either way
+@pytest.mark.parametrize("chunk, shared_files", [(1, True), (2, False)])
+def test_a_streamed_round_makes_the_records_of_the_rounds_stages(
+    tmp_path, round_inputs, monkeypatch, chunk, shared_files
+):
     study, tests, reqs, tasks = round_inputs
     staged = _stages(study, tests, reqs, tasks, Cache(tmp_path / "staged"))
-    streamed, asked = _streamed(study, tests, reqs, tasks, Cache(tmp_path / "streamed"))
+    pools = []
+    streamed, asked = _streamed(
+        study,
+        tests,
+        reqs,
+        tasks,
+        Cache(tmp_path / "streamed"),
+        lambda: pools.append(_Counting(2)) or pools[-1],
+        chunk=chunk,
+        shared_files=shared_files,
+    )
     assert asked == 1
+    # each design's tuning one call; its runs (tests, band runs) one call each or `chunk` to a call
+    runs_per_design = len(tasks) // 2 * (1 + study.unknowns.samples)
+    per_design = runs_per_design if chunk == 1 else math.ceil(runs_per_design / chunk)
+    assert pools[0].calls.count("_tune_one") == 2 and len(pools[0].calls) == 2 + 2 * per_design
+    assert set(pools[0].calls) - {"_tune_one"} == ({"_run_calls"} if chunk > 1 else {"_run_one", "band_one"})
+    hist = sorted(p.name for p in (tmp_path / "streamed" / "histories").glob("*.npz"))
+    assert hist == sorted(p.name for p in (tmp_path / "staged" / "histories").glob("*.npz")) and hist
     assert [t.key for t in streamed.tasks] == [t.key for t in staged.tasks]  # the same tuned controllers
     assert _without_clocks(streamed.tuned) == _without_clocks(staged.tuned)
     assert all(rec["mode"] == "auto" and rec["n_simulations"] > 0 for rec in streamed.tuned.values())

@@ -213,14 +213,20 @@ def test_the_loop_on_the_pool_streams_its_rounds_and_answers_as_the_serial_loop(
 
 @pytest.mark.slow
 def test_the_loop_on_dask_tunes_on_the_workers_and_answers_as_the_serial_loop(tmp_path, monkeypatch):
-    """On dask a round runs stage by stage, each stage's jobs on the cluster: the designs'
-    tunings (most of a round's simulations), then their tests, then their band runs. The answer
-    is the serial loop's, value for value; no design is tuned in this process (before, it tuned
-    every design itself); the run opens one cluster, not one per call."""
+    """On dask each round is streamed on the cluster as on loky: each design's tuning (most of a
+    round's simulations) a task, then its tests and band runs, DASK_STREAM_CHUNK to a task, as
+    soon as its tuning is known. The answer is the serial loop's, value for value; no design is
+    tuned in this process (before, it tuned every design itself); the run opens one cluster,
+    not one per call."""
+    from explorer.pipeline import stages
+
     study = _pool_study(tmp_path, "dask")
-    opened, tuned_here = [], {}
-    real_open, real_tune = executors._open_dask, controllers._tune_one
+    opened, tuned_here, chunks = [], {}, []
+    real_open, real_tune, real_stream = executors._open_dask, controllers._tune_one, stages.stream_round
     monkeypatch.setattr(executors, "_open_dask", lambda *a: opened.append(a) or real_open(*a))
+    monkeypatch.setattr(
+        stages, "stream_round", lambda *a, **kw: chunks.append(kw["chunk"]) or real_stream(*a, **kw)
+    )
 
     def spy(*args):  # sent to a worker, it appends to the worker's copy of the list
         here.append(os.getpid())
@@ -234,6 +240,7 @@ def test_the_loop_on_dask_tunes_on_the_workers_and_answers_as_the_serial_loop(tm
             study, tmp_path / backend, backend=backend, jobs=2, report=False, progress=False
         )
     assert opened == [(2, None)]  # one LocalCluster of 2 workers for the whole run
+    assert chunks == [executors.DASK_STREAM_CHUNK] * runs["dask"].search.n_rounds  # every round streamed
     assert tuned_here["dask"] == []  # every design tuned on the cluster
     assert len(tuned_here["serial"]) == len(runs["serial"].tuned)  # the spy sees a tuning here
     _assert_same_loop(tmp_path, runs, "dask")
