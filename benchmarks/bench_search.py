@@ -7,6 +7,13 @@
   arrive) and the whole run's, the search's rounds and simulations (``search.json``) and the
   answer's status (``recommendation.json``). Target: at most 120 s on 2 cores. ``--no-loop`` skips it; ``--with-small-hp`` adds the same for
   ``studies/small_high_pressure.toml`` (6 mm, 350 bar; the everyday target: 30 s cold).
+  The loop is also given as a ratio to a baseline run in this process just before it and just
+  after it: the paper design's tuning (297 full-model step runs, the kind of run most of the
+  loop's simulations are) twice side by side, one per core, in a 2-process pool, as the loop's two
+  workers run. The machine's speed moves by up to 2x from one day to the next (the same code's
+  loop measured 119-210 s cold) and by tens of per cent within minutes (the baseline 7.5 s
+  before a loop and 10.4 s after it): the ratio to each baseline is printed, and a wide band
+  between them says that the run was measured while the machine's speed moved.
 
 * the package's sweep with ``[design_space] x0 = "free"``: every point of each (A_r0, d,
   bender)'s x0 axis checked against (31)-(34) and counted, and the free x0 rule's point kept per
@@ -35,15 +42,23 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numba
 import numpy as np
 
 import explorer
+from explorer.analysis.control.tuning import TuningSpec, step_tests, tune_system
 from explorer.analysis.survey.grid_sweep import build_grid, sweep
+from explorer.api import design_system
 from explorer.inputs.study import Range
+from explorer.inputs.study.requirements import study_requirements
+from explorer.inputs.study.tests import resolve_tests
 from explorer.physics.constraints import X0_SEAT_MARGIN, x0_free
+from explorer.physics.transient import StepTest, simulate
+from explorer.physics.transient.paper import paper_system
+from explorer.pipeline.tasks import bench_tests
 
 TARGET = 6e8
 
@@ -172,6 +187,40 @@ LOOP_TARGET_S = 120.0
 SMALL_HP_TARGET_S = 30.0
 
 
+#: the paper's own design (its section 5), the baseline's tuning
+PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"}
+
+
+def _warm(_=None) -> int:
+    """A short run in a worker: numba's cached code loaded before the timing."""
+    simulate(paper_system(), StepTest(step=1e-4, hold_time=1e-4, zero_time=1e-4))
+    return os.getpid()
+
+
+def _tune_paper_design(_=None) -> tuple[float, int]:
+    """One tuning of the paper's design (the paper study's step tests, requirements and
+    [tuning]): (seconds, simulations)."""
+    study = explorer.load_study(ROOT / "studies" / "paper.toml")
+    _, _, system = design_system(study, PAPER_DESIGN)
+    tests = resolve_tests(study)
+    spec = TuningSpec(**study.tuning.spec_kwargs())
+    steps, reqs = step_tests(bench_tests(tests)), study_requirements(study, tests)
+    t = time.perf_counter()
+    res = tune_system(system, steps, reqs, spec)
+    return time.perf_counter() - t, res.n_simulations
+
+
+def baseline_s(jobs: int = 2) -> tuple[float, int]:
+    """The loop's yardstick: ``jobs`` tunings of the paper design side by side, one per worker
+    of a ``jobs``-process pool (warmed first): (wall seconds, simulations of each)."""
+    with ProcessPoolExecutor(jobs) as pool:
+        list(pool.map(_warm, range(jobs)))
+        t = time.perf_counter()
+        got = list(pool.map(_tune_paper_design, range(jobs)))
+        wall = time.perf_counter() - t
+    return wall, got[0][1]
+
+
 def paper_loop_figures(study: str = "studies/paper.toml") -> dict:
     """A study's whole run with its closed loop (default the paper's), fresh output directory,
     2 jobs."""
@@ -218,9 +267,22 @@ def paper_loop_figures(study: str = "studies/paper.toml") -> dict:
     }
 
 
+def _ratio(seconds: float, before: float, after: float) -> str:
+    """``seconds`` in baselines: against their mean, and the band the two give (wide when the
+    machine's speed moved during the run: then no single figure is the run's)."""
+    lo, hi = sorted((before, after))
+    return (
+        f"{seconds / (0.5 * (before + after)):.2f} baselines, {seconds / hi:.2f}-{seconds / lo:.2f} "
+        f"from the baseline before ({before:.2f} s) and after ({after:.2f} s): the machine's speed moved "
+        f"{abs(after - before) / lo:.0%} during the run"
+    )
+
+
 def main():
     if "--no-loop" not in sys.argv:
+        b0, n_base = baseline_s()
         g = paper_loop_figures()
+        b1, _ = baseline_s()
         s = g["search"]
         print(
             f"paper study, closed loop, cold, --jobs 2: the loop {g['loop_s']:.1f} s (target <= "
@@ -229,13 +291,19 @@ def main():
             f"{s.get('n_rounds')} rounds, {s.get('simulations')} simulations of a budget of {s.get('budget')}, "
             f"stop: {s.get('stop')}; status {g['status']!r}; load average {os.getloadavg()[0]:.1f}"
         )
+        print(
+            f"the loop in baselines (2 tunings of the paper design side by side, {n_base} runs each): "
+            f"{_ratio(g['loop_s'], b0, b1)}; the whole run {g['wall_s'] / (0.5 * (b0 + b1)):.2f} baselines"
+        )
         print(f"answer: {g['answer']}")
         if "--with-small-hp" in sys.argv:  # the 6 mm / 350 bar valve's study, cold (about 200 s)
             g = paper_loop_figures("studies/small_high_pressure.toml")
+            b2, _ = baseline_s()
             s = g["search"]
             print(
                 f"small_high_pressure study, closed loop, cold, --jobs 2: {g['wall_s']:.1f} s (target <= "
                 f"{SMALL_HP_TARGET_S:.0f} s: {'meets' if g['wall_s'] <= SMALL_HP_TARGET_S else 'misses'}), "
+                f"{_ratio(g['wall_s'], b1, b2)}, "
                 f"exit status {g['exit']}; {s.get('n_rounds')} rounds, {s.get('simulations')} simulations; "
                 f"status {g['status']!r}; load average {os.getloadavg()[0]:.1f}"
             )
