@@ -302,6 +302,7 @@ def stream_round(
     progress: bool | None = None,
     chunk: int = 1,
     shared_files: bool = True,
+    cancel_on_error: bool = True,
 ) -> StreamedRound:
     """A search round on a pool, streamed: each design's tuning first, then, as each tuning
     arrives, that design's tests and band runs, all in the pool's one queue (behind the tunings
@@ -321,7 +322,10 @@ def stream_round(
     more than a 20 ms run's share of its overhead); each run's record is the same either way.
     ``shared_files``: the workers write the time histories into the cache themselves (every
     local pool); else the histories travel back with the records (a remote cluster). A call
-    that raises, or Ctrl-C, cancels what has not started and raises."""
+    that raises, or Ctrl-C, cancels what has not started and raises; with ``cancel_on_error``
+    False the executor's own exit does it instead (:func:`explorer.pipeline.executors.loky_executor`
+    ends its workers, which fails every pending future: a future cancelled before that breaks
+    loky's shutdown, whose manager thread then dies with the workers still running)."""
     every = list(tasks) + list(beside)
     plan = _tuning_plan(study, every, tests, requirements, cache)
     records = plan.records
@@ -450,8 +454,9 @@ def stream_round(
             else:
                 landed(kind, item, value)
     except BaseException:
-        for fut in pending:
-            fut.cancel()  # what has not started; what runs ends in its worker, unstored
+        if cancel_on_error:
+            for fut in pending:
+                fut.cancel()  # what has not started; what runs ends in its worker, unstored
         raise
     finally:
         bar.close()

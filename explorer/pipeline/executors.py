@@ -371,12 +371,34 @@ def loky_executor(jobs: int):
             # an error or Ctrl-C: stop the calls the workers have already taken (they cannot be
             # cancelled) by ending the workers, as joblib's own loop does when it is aborted, so
             # that nothing runs on, or writes, after the run has stopped; the next pool is new
-            stop = getattr(executor, "terminate", None)
-            if callable(stop):
-                stop(kill_workers=True)
-            else:
-                executor.shutdown(wait=False, kill_workers=True)
+            with _quiet_loky_manager():
+                stop = getattr(executor, "terminate", None)
+                if callable(stop):
+                    stop(kill_workers=True)
+                else:
+                    executor.shutdown(wait=True, kill_workers=True)  # the manager thread ends here
             raise
+
+
+@contextmanager
+def _quiet_loky_manager():
+    """While a loky pool is shut down with ``kill_workers``: its manager thread fails every
+    pending call and kills the workers, then looks up one of the calls it has just dropped and
+    dies on a KeyError (loky 3.6, joblib 1.6: ``add_call_item_to_queue``), printing a traceback
+    over the user's "interrupted" line. The workers are gone by then; that one exception of
+    that one thread is not printed. Every other thread's exception still is."""
+    previous = threading.excepthook
+
+    def hook(args):
+        thread = getattr(args, "thread", None)
+        if not (args.exc_type is KeyError and thread is not None and thread.name == "ExecutorManagerThread"):
+            previous(args)
+
+    threading.excepthook = hook
+    try:
+        yield
+    finally:
+        threading.excepthook = previous
 
 
 def prewarm(backend: str, jobs: int) -> Background | None:

@@ -259,8 +259,8 @@ def _stream_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound |
     pool (two jobs or more) or on its dask cluster; None where the round runs stage by stage
     instead (serial, one loky job, or a joblib that does not expose its pool), with the same
     records. On dask a design's tests and band runs go DASK_STREAM_CHUNK to a task: one task
-    per run (about 20 ms each) measured slower than stage by stage (the paper study's loop, 2
-    workers: 183 s against 157 s)."""
+    per run (about 20 ms each) measured no faster than stage by stage (the paper study's loop, 2
+    workers: 183 s, the staged runs 157-200 s that hour)."""
     dask = ctx.backend == "dask"
     if not dask and (ctx.backend != "loky" or ctx.jobs < 2):
         return None
@@ -279,6 +279,7 @@ def _stream_round(ctx: RunContext, tasks: list, beside: list) -> StreamedRound |
                     progress=ctx.progress,
                     chunk=DASK_STREAM_CHUNK if dask else 1,
                     shared_files=not (dask and ctx.scheduler),
+                    cancel_on_error=dask,  # loky_executor ends its own work on an error
                 )
         except NoExecutor:
             return None  # raised before anything was submitted

@@ -3,9 +3,12 @@ tests and band runs queued as soon as its tuning is known. The records are those
 stages run one after the other (tuning, tests, bands), stored where those stages store them, so
 that a rerun reads them back; a call that raises cancels what has not started."""
 
+import functools
 import math
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
+from pathlib import Path
 
 import pytest
 from helpers.study_files import SMALL_AUTO, write
@@ -99,13 +102,21 @@ def test_a_streamed_round_makes_the_records_of_the_rounds_stages(
 ):
     study, tests, reqs, tasks = round_inputs
     staged = _stages(study, tests, reqs, tasks, Cache(tmp_path / "staged"))
-    pools = []
+    real_run, hist_dirs = controllers._run_one, []
+
+    @functools.wraps(real_run)
+    def run_spy(task, hist_dir=None):  # where each test's history is written: there, or sent back
+        hist_dirs.append(hist_dir)
+        return real_run(task, hist_dir)
+
+    monkeypatch.setattr(controllers, "_run_one", run_spy)
+    pools, cache = [], Cache(tmp_path / "streamed")
     streamed, asked = _streamed(
         study,
         tests,
         reqs,
         tasks,
-        Cache(tmp_path / "streamed"),
+        cache,
         lambda: pools.append(_Counting(2)) or pools[-1],
         chunk=chunk,
         shared_files=shared_files,
@@ -116,6 +127,7 @@ def test_a_streamed_round_makes_the_records_of_the_rounds_stages(
     per_design = runs_per_design if chunk == 1 else math.ceil(runs_per_design / chunk)
     assert pools[0].calls.count("_tune_one") == 2 and len(pools[0].calls) == 2 + 2 * per_design
     assert set(pools[0].calls) - {"_tune_one"} == ({"_run_calls"} if chunk > 1 else {"_run_one", "band_one"})
+    assert len(hist_dirs) == len(tasks) and set(hist_dirs) == {cache.hist if shared_files else None}
     hist = sorted(p.name for p in (tmp_path / "streamed" / "histories").glob("*.npz"))
     assert hist == sorted(p.name for p in (tmp_path / "staged" / "histories").glob("*.npz")) and hist
     assert [t.key for t in streamed.tasks] == [t.key for t in staged.tasks]  # the same tuned controllers
@@ -227,6 +239,67 @@ def test_an_error_in_a_streamed_round_ends_the_work_the_workers_have_taken(tmp_p
     assert all(f.done() for f in futs)
     after = pid_of_a_worker()
     assert after != before  # a new pool
+
+
+def _alive(pid: int) -> bool:
+    """Whether the process ``pid`` runs (a zombie, ended but not yet reaped, does not)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the workers' state in /proc")
+def test_an_error_in_a_streamed_round_on_loky_ends_its_workers_and_returns(tmp_path):
+    """An error here while loky's queue still holds a design's runs (a band run's record that
+    cannot be stored) ends the pool's workers within seconds and raises: loky_executor
+    terminates them, and stream_round leaves the pending futures to it (``cancel_on_error``
+    False, as the run's rounds on loky pass it). Cancelled first, they broke loky's shutdown:
+    its manager thread died on the cancelled futures and left both workers running on. And no
+    thread prints a traceback: loky's manager, once it has killed the workers, dies on a
+    KeyError of its own, which loky_executor keeps quiet."""
+    import os
+    import time
+
+    from explorer.pipeline.executors import loky_executor
+
+    study = explorer.load_study(write(tmp_path, TWO.replace("samples = 2", "samples = 32")))
+    tests = resolve_tests(study)
+    tasks = build_tasks(study, explorer.run_study(study).ranked, tests, 2)
+
+    def full(*a, **kw):
+        raise RuntimeError("the disk is full")
+
+    pids, died = set(), []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(controllers, "_store_band", full)
+        mp.setattr(threading, "excepthook", lambda args: died.append((args.thread.name, args.exc_type)))
+        with pytest.raises(RuntimeError, match="the disk is full"):
+            with ExitStack() as stack:
+
+                def executor():
+                    ex = stack.enter_context(loky_executor(2))
+                    pids.update(f.result() for f in [ex.submit(os.getpid) for _ in range(8)])
+                    return ex
+
+                stream_round(
+                    study,
+                    tasks,
+                    tests,
+                    study_requirements(study, tests),
+                    Cache(tmp_path / "c"),
+                    executor,
+                    progress=False,
+                    cancel_on_error=False,
+                )
+    assert pids and os.getpid() not in pids
+    deadline = time.monotonic() + 10
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(p) for p in pids), "a loky worker runs on after the round's error"
+    assert died == []  # no thread died printing a traceback over the error (loky's manager did)
 
 
 def _sleep_then_touch(seconds, path):

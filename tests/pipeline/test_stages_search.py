@@ -195,10 +195,16 @@ def _assert_same_loop(tmp_path, runs, other):
 
 
 @pytest.mark.slow
-def test_the_loop_on_the_pool_streams_its_rounds_and_answers_as_the_serial_loop(tmp_path):
+def test_the_loop_on_the_pool_streams_its_rounds_and_answers_as_the_serial_loop(tmp_path, monkeypatch):
     """On loky each round is streamed (a design's tests and band runs start as soon as its own
     tuning is known; its band is assembled while the pool runs the others'): the rounds, the
-    outcomes, the tables and the answer are the serial loop's, value for value."""
+    outcomes, the tables and the answer are the serial loop's, value for value. The rounds leave
+    an error's cancelling to loky_executor (futures cancelled before it ends the workers break
+    loky's shutdown: test_an_error_in_a_streamed_round_on_loky_ends_its_workers_and_returns)."""
+    from explorer.pipeline import stages
+
+    calls, real_stream = [], stages.stream_round
+    monkeypatch.setattr(stages, "stream_round", lambda *a, **kw: calls.append(kw) or real_stream(*a, **kw))
     study = _pool_study(tmp_path, "pool")
     runs = {
         backend: run_pipeline(
@@ -207,6 +213,8 @@ def test_the_loop_on_the_pool_streams_its_rounds_and_answers_as_the_serial_loop(
         for backend in ("serial", "loky")
     }
     assert "search_rounds_s" in runs["loky"].timings  # streamed on the pool
+    assert len(calls) == runs["loky"].search.n_rounds
+    assert all(kw["chunk"] == 1 and kw["shared_files"] and not kw["cancel_on_error"] for kw in calls)
     assert "search_rounds_s" not in runs["serial"].timings  # stage by stage
     _assert_same_loop(tmp_path, runs, "loky")
 

@@ -39,10 +39,10 @@ def test_a_job_on_dask_gives_the_serial_answer(tmp_path):
         finally:
             queue.shutdown()
         assert job.status == "done", job.error
-        # the job's simulations ran on this cluster (its scheduler registered their tasks: in a
-        # search round a design's runs go several to a task, _run_calls; else one, _run_one)
+        # the job's simulations ran on this cluster: its search rounds streamed there, a design's
+        # runs several to a task (_run_calls), their histories sent back with their records
         prefixes = list(cluster.scheduler.task_prefixes)
-        assert any("_run_one" in k or "run_calls" in k for k in prefixes), prefixes
+        assert any("run_calls" in k for k in prefixes), prefixes
 
     serial = tmp_path / "serial"
     explorer.run_pipeline(study, serial, backend="serial", progress=False)
