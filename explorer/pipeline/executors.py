@@ -376,7 +376,9 @@ def loky_executor(jobs: int):
                 if callable(stop):
                     stop(kill_workers=True)
                 else:
-                    executor.shutdown(wait=True, kill_workers=True)  # the manager thread ends here
+                    # a fallback (joblib 1.6's executor has terminate, a shutdown that waits):
+                    # wait for the manager thread, so that its exit is kept quiet too
+                    executor.shutdown(wait=True, kill_workers=True)
             raise
 
 

@@ -275,13 +275,18 @@ def test_an_error_in_a_streamed_round_on_loky_ends_its_workers_and_returns(tmp_p
     pids, died = set(), []
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(controllers, "_store_band", full)
-        mp.setattr(threading, "excepthook", lambda args: died.append((args.thread.name, args.exc_type)))
+        mp.setattr(
+            threading,
+            "excepthook",
+            lambda args: died.append((getattr(args.thread, "name", None), args.exc_type)),
+        )
         with pytest.raises(RuntimeError, match="the disk is full"):
             with ExitStack() as stack:
 
                 def executor():
                     ex = stack.enter_context(loky_executor(2))
-                    pids.update(f.result() for f in [ex.submit(os.getpid) for _ in range(8)])
+                    # two calls that each hold a worker for a while: one on each
+                    pids.update(f.result() for f in [ex.submit(_pid_after, 0.5) for _ in range(2)])
                     return ex
 
                 stream_round(
@@ -294,12 +299,20 @@ def test_an_error_in_a_streamed_round_on_loky_ends_its_workers_and_returns(tmp_p
                     progress=False,
                     cancel_on_error=False,
                 )
-    assert pids and os.getpid() not in pids
+    assert len(pids) == 2 and os.getpid() not in pids
     deadline = time.monotonic() + 10
     while any(_alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(_alive(p) for p in pids), "a loky worker runs on after the round's error"
     assert died == []  # no thread died printing a traceback over the error (loky's manager did)
+
+
+def _pid_after(seconds):
+    import os
+    import time
+
+    time.sleep(seconds)
+    return os.getpid()
 
 
 def _sleep_then_touch(seconds, path):
