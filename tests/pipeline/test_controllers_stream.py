@@ -285,8 +285,8 @@ def test_an_error_in_a_streamed_round_on_loky_ends_its_workers_and_returns(tmp_p
 
                 def executor():
                     ex = stack.enter_context(loky_executor(2))
-                    # two calls that each hold a worker for a while: one on each
-                    pids.update(f.result() for f in [ex.submit(_pid_after, 0.5) for _ in range(2)])
+                    # two calls that each hold a worker for 2 s (longer than the two workers start apart): one on each
+                    pids.update(f.result() for f in [ex.submit(_pid_after, 2.0) for _ in range(2)])
                     return ex
 
                 stream_round(
