@@ -56,8 +56,7 @@ from explorer.inputs.study import Range
 from explorer.inputs.study.requirements import study_requirements
 from explorer.inputs.study.tests import resolve_tests
 from explorer.physics.constraints import X0_SEAT_MARGIN, x0_free
-from explorer.physics.transient import StepTest, simulate
-from explorer.physics.transient.paper import paper_system
+from explorer.pipeline.executors import warm_worker
 from explorer.pipeline.tasks import bench_tests
 
 TARGET = 6e8
@@ -191,12 +190,6 @@ SMALL_HP_TARGET_S = 30.0
 PAPER_DESIGN = {"A_r0": "0.1 mm^2", "d": "1 mm", "bender": "CMBR08"}
 
 
-def _warm(_=None) -> int:
-    """A short run in a worker: numba's cached code loaded before the timing."""
-    simulate(paper_system(), StepTest(step=1e-4, hold_time=1e-4, zero_time=1e-4))
-    return os.getpid()
-
-
 def _tune_paper_design(_=None) -> tuple[float, int]:
     """One tuning of the paper's design (the paper study's step tests, requirements and
     [tuning]): (seconds, simulations)."""
@@ -214,7 +207,7 @@ def baseline_s(jobs: int = 2) -> tuple[float, int]:
     """The loop's yardstick: ``jobs`` tunings of the paper design side by side, one per worker
     of a ``jobs``-process pool (warmed first): (wall seconds, simulations of each)."""
     with ProcessPoolExecutor(jobs) as pool:
-        list(pool.map(_warm, range(jobs)))
+        [f.result() for f in [pool.submit(warm_worker) for _ in range(jobs)]]  # numba's code loaded
         t = time.perf_counter()
         got = list(pool.map(_tune_paper_design, range(jobs)))
         wall = time.perf_counter() - t

@@ -36,19 +36,18 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
-from joblib import Parallel, delayed
+from joblib import delayed
 
 from explorer.analysis.control.bands import band_from_runs, sample_unknowns
 from explorer.analysis.control.tuning import GAINS, TuningSpec, step_tests, tune_system
 from explorer.core.errors import NUMERICAL_FAILURES, ExplorerError
 from explorer.core.io import write_text_atomic
 from explorer.core.sources import source_hash
-from explorer.core.workers import loky_kwargs  # every loky pool: workers exit when the run dies
 from explorer.inputs.study.tests import WORST_SUFFIX
 from explorer.physics.transient import StepTest
 from explorer.physics.unknowns import apply_unknowns, compensation_unknowns, nominal_values
 from explorer.pipeline.checks import checked_metric
-from explorer.pipeline.executors import _run_one, band_one, dask_calls, dask_session, task_meta
+from explorer.pipeline.executors import _run_one, band_one, pool_calls, run_session, task_meta
 from explorer.pipeline.progress import Progress
 from explorer.pipeline.scheduling import stoppable_batches
 from explorer.pipeline.tasks import Task, bench_tests, code_version, task_key
@@ -178,9 +177,10 @@ def _tune_one(system, tests, requirements, spec) -> dict:
     return rec
 
 
-def _parallel(backend: str, jobs: int, n: int) -> bool:
-    """Whether ``n`` jobs go to the loky pool (dask: :func:`explorer.pipeline.executors.dask_calls`)."""
-    return backend == "loky" and jobs > 1 and n > 1
+def _on_pool(backend: str, jobs: int, n: int) -> bool:
+    """Whether ``n`` jobs go to the pool (:func:`explorer.pipeline.executors.pool_calls`): the dask
+    cluster, or loky's with two jobs or more; a lone job runs here."""
+    return n > 1 and (backend == "dask" or (backend == "loky" and jobs > 1))
 
 
 def _first_system(tasks) -> dict:
@@ -213,12 +213,8 @@ def tune_tasks(
         return tasks, plan.records
     todo, records = plan.todo, plan.records
     calls = (delayed(_tune_one)(s, *plan.args) for _r, _k, s in todo)
-    if _parallel(backend, jobs, len(todo)):  # in order, each as it is done (for the bar)
-        where = nullcontext(
-            Parallel(n_jobs=jobs, backend="loky", return_as="generator", **loky_kwargs())(calls)
-        )
-    elif backend == "dask" and len(todo) > 1:
-        where = dask_calls(calls, jobs, scheduler)
+    if _on_pool(backend, jobs, len(todo)):  # in order, each as it is done (for the bar)
+        where = pool_calls(calls, backend, jobs, scheduler)
     else:
         where = nullcontext(_tune_one(s, *plan.args) for _r, _k, s in todo)
     with where as outs, Progress(len(todo), progress, label="tuning", unit="design") as bar:
@@ -594,25 +590,12 @@ def _run_band_todo(
         bar.step()
 
     with bar:
-        dask = backend == "dask" and len(missing) > 1
-        if _parallel(backend, jobs, len(missing)) or dask:
+        if _on_pool(backend, jobs, len(missing)):
             # on dask, the batches on one client: the run's, or one for this call (outside a run)
-            with dask_session(jobs, scheduler) if dask else nullcontext():
+            with run_session(backend, jobs, scheduler):
                 for part in stoppable_batches(missing, stop):
                     calls = (delayed(band_one)(it.system, it.test) for it in part)
-                    with (
-                        dask_calls(calls, jobs, scheduler)
-                        if dask
-                        else nullcontext(
-                            Parallel(
-                                n_jobs=jobs,
-                                backend="loky",
-                                batch_size=4,
-                                return_as="generator",
-                                **loky_kwargs(),
-                            )(calls)
-                        )
-                    ) as outs:
+                    with pool_calls(calls, backend, jobs, scheduler, batch_size=4) as outs:
                         for it, rec in zip(part, outs, strict=True):
                             store(it, rec)
         else:

@@ -10,7 +10,6 @@ datasheet of the same design costs no simulation.
 from __future__ import annotations
 
 import re
-from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +19,7 @@ from explorer.core.units import DISPLAY_FACTOR as F
 from explorer.inputs.study.datasheet import DatasheetSettings
 from explorer.physics.transient import system_from_study
 from explorer.pipeline.cache import Cache
-from explorer.pipeline.executors import dask_session, run_tasks
+from explorer.pipeline.executors import run_session, run_tasks
 from explorer.pipeline.tasks import Task, code_version, task_key
 from explorer.plots.datasheet_page import write_datasheet
 
@@ -136,9 +135,7 @@ def write_design_datasheet(
     )
     # the slower sweeps ahead only on a pool: serially they would cost their runs and save nothing
     ahead = backend != "serial" and jobs > 1
-    with ExitStack() as stack:
-        if backend == "dask":  # the datasheet's rounds on one client (a run's own, when it has one)
-            stack.enter_context(dask_session(jobs, scheduler))
+    with run_session(backend, jobs, scheduler):  # dask: the rounds on one client (a run's own, if any)
         ds = build_datasheet(
             system, settings.spec, runner, name=name, reference=settings.reference, sweeps_ahead=ahead
         )

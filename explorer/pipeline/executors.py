@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 import tempfile
 import threading
-from contextlib import closing, contextmanager
+from contextlib import closing, contextmanager, nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +39,8 @@ __all__ = [
     "dask_calls",
     "dask_executor",
     "DASK_STREAM_CHUNK",
+    "pool_calls",
+    "run_session",
 ]
 
 
@@ -110,16 +112,15 @@ def run_tasks(
                 if stop is not None and stop.is_set():
                     break
                 store(*_run_one(t, cache.hist))
-        elif backend == "loky":
-            for part in stoppable_batches(todo, stop):  # each result is stored as it arrives
-                gen = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered", **loky_kwargs())(
-                    delayed(_run_one)(t, cache.hist) for t in part
-                )
-                for key, rec in gen:
-                    store(key, rec)
-        elif backend == "dask":
-            # a LocalCluster shares this file system; a remote one returns the histories
-            _run_dask(todo, store, jobs, scheduler, None if scheduler else cache.hist, stop)
+        elif backend in ("loky", "dask"):
+            # a local pool shares this file system; a remote cluster returns the histories
+            hist = None if backend == "dask" and scheduler else cache.hist
+            with run_session(backend, jobs, scheduler):  # dask: the batches on one client
+                for part in stoppable_batches(todo, stop):  # each result stored as it arrives
+                    calls = (delayed(_run_one)(t, hist) for t in part)
+                    with pool_calls(calls, backend, jobs, scheduler, ordered=False) as outs:
+                        for key, rec in outs:
+                            store(key, rec)
         else:
             raise StudyError(f"unknown backend {backend!r}; choose 'serial', 'loky' or 'dask'")
     finally:
@@ -294,14 +295,31 @@ def dask_executor(jobs: int, scheduler: str | None):
         yield _DaskSubmit(client)
 
 
-def _run_dask(todo, store, jobs, scheduler, hist_dir, stop=None):
-    # the batches on one client: the run's, or one for this call (outside a run)
-    with dask_session(jobs, scheduler):
-        for part in stoppable_batches(todo, stop):  # as loky: a stop ends the work between batches
-            calls = (delayed(_run_one)(t, hist_dir) for t in part)
-            with dask_calls(calls, jobs, scheduler, ordered=False) as results:
-                for key, rec in results:
-                    store(key, rec)
+def run_session(backend: str, jobs: int, scheduler: str | None):
+    """On dask, :func:`dask_session` (the run's client, or one for the block: a call's batches
+    share it); on the other backends nothing to hold."""
+    return dask_session(jobs, scheduler) if backend == "dask" else nullcontext()
+
+
+def pool_calls(
+    calls, backend: str, jobs: int, scheduler: str | None = None, *, ordered=True, batch_size="auto"
+):
+    """The results of ``calls`` (joblib ``delayed`` calls) on the run's pool, as a context
+    manager yielding an iterator of them, each as it arrives: in the order of ``calls``
+    (``ordered``) or as each is done. On dask :func:`dask_calls`; else joblib's loky pool of
+    ``jobs`` workers (``batch_size``: joblib's, loky only). Each result is the same function of
+    the same arguments as here."""
+    if backend == "dask":
+        return dask_calls(calls, jobs, scheduler, ordered=ordered)
+    return nullcontext(
+        Parallel(
+            n_jobs=jobs,
+            backend="loky",
+            batch_size=batch_size,
+            return_as="generator" if ordered else "generator_unordered",
+            **loky_kwargs(),
+        )(calls)
+    )
 
 
 def warm_worker() -> int:
@@ -339,10 +357,8 @@ def pool_map(backend: str, jobs: int, scheduler: str | None = None):
         args = list(zip(*iterables))
         if len(args) < 2:
             return [fn(*a) for a in args]
-        if backend == "dask":
-            with dask_calls((delayed(fn)(*a) for a in args), jobs, scheduler) as results:
-                return list(results)
-        return Parallel(n_jobs=jobs, backend="loky", **loky_kwargs())(delayed(fn)(*a) for a in args)
+        with pool_calls((delayed(fn)(*a) for a in args), backend, jobs, scheduler) as results:
+            return list(results)
 
     return on_pool
 

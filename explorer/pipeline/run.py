@@ -11,13 +11,12 @@ the list of stages in :func:`_run` (:mod:`explorer.pipeline.stages`), each a fun
 from __future__ import annotations
 
 import time
-from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from explorer.core.outdir import OutputLock
-from explorer.pipeline.executors import dask_session
+from explorer.pipeline.executors import run_session
 from explorer.pipeline.memo import cached_report
 from explorer.pipeline.report.write import write_run_report
 from explorer.pipeline.run_context import RunContext, open_context
@@ -99,9 +98,8 @@ def run_pipeline(
             progress=progress,
             announce=announce,
         )
-        with ExitStack() as stack:
-            if ctx.backend == "dask":  # one client for the run, closed after the background ends
-                stack.enter_context(dask_session(ctx.jobs, ctx.scheduler))
+        # on dask one client for the run, closed after the background ends
+        with run_session(ctx.backend, ctx.jobs, ctx.scheduler):
             try:
                 return _run(ctx, report=report)
             except KeyboardInterrupt:
