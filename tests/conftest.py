@@ -1,9 +1,10 @@
 """Fixtures shared by the tests of every layer: the paper's study, the small studies of the
 pipeline and command-line tests, the coarse datasheet study, and headless Chromium.
 
-Markers (pyproject ``[tool.pytest.ini_options]``): ``slow`` (more than about 5 s here) and
-``browser`` (needs headless Chromium). The default ``python -m pytest`` runs neither;
-``python -m pytest -m "slow or browser"`` runs them, ``python -m pytest -m ""`` runs everything.
+Markers (pyproject ``[tool.pytest.ini_options]``): ``slow`` (more than about 5 s here),
+``browser`` (needs headless Chromium) and ``timed`` (asserts a wall-clock bound: CI runs these
+alone, the other slow ones two at a time). The default ``python -m pytest`` runs neither slow nor
+browser; ``python -m pytest -m "slow or browser"`` runs them, ``python -m pytest -m ""`` everything.
 """
 
 from __future__ import annotations

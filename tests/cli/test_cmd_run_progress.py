@@ -41,6 +41,7 @@ def _timed_lines(argv, cwd):
 
 
 @pytest.mark.slow
+@pytest.mark.timed
 def test_piped_run_prints_its_first_line_at_once_and_each_stage_before_its_work(tmp_path):
     (tmp_path / "s.toml").write_text(STUDY)
     # the interpreter and the study parser alone, on this machine now: the first line may not

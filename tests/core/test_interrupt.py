@@ -59,6 +59,7 @@ def _assert_stopped(out, code, stderr, took):
 
 
 @pytest.mark.slow
+@pytest.mark.timed
 @pytest.mark.parametrize("backend", ["serial", "loky", "dask"])
 def test_ctrl_c_during_simulations_stops_the_run(tmp_path, backend, one_step_study_file):
     """Ctrl-C while simulations run stops ``explorer run`` within seconds, exit status 130 and one
@@ -83,6 +84,7 @@ def test_ctrl_c_during_simulations_stops_the_run(tmp_path, backend, one_step_stu
 
 
 @pytest.mark.slow
+@pytest.mark.timed
 @pytest.mark.parametrize("backend", ["loky", "dask"])
 def test_ctrl_c_during_a_search_round_stops_the_run_and_its_workers(tmp_path, backend):
     """Ctrl-C while a streamed search round runs on the pool (the designs' tunings, tests and

@@ -38,6 +38,7 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.slow
+@pytest.mark.timed
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
 def test_workers_die_with_a_killed_run(tmp_path, one_step_study_file):
     """Defect 11: after kill -9 of ``explorer run`` with a real loky pool (min_parallel = 0),

@@ -55,7 +55,18 @@ class Server:
         e = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
         self.log = Path(workspace).parent / f"serve-{os.getpid()}-{time.monotonic_ns()}.log"
         self._f = open(self.log, "w+", encoding="utf-8")  # noqa: SIM115 (closed in stop)
-        self.proc = subprocess.Popen(cmd, stdout=self._f, stderr=subprocess.STDOUT, env=e, cwd=ROOT)
+        # SIGINT at its default in the server, whatever this process inherited: a suite started in
+        # the background (`cmd &`) or by a pytest-xdist worker ignores SIGINT, a child inherits an
+        # ignored signal across exec, and Python then installs no KeyboardInterrupt handler, so the
+        # Ctrl-C of test_service_safety.py would be ignored and the server killed after 15 s
+        self.proc = subprocess.Popen(
+            cmd,
+            stdout=self._f,
+            stderr=subprocess.STDOUT,
+            env=e,
+            cwd=ROOT,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
         end = time.monotonic() + timeout
         self.url = None
         while time.monotonic() < end and self.proc.poll() is None:

@@ -208,6 +208,7 @@ def test_a_run_two_designs_need_runs_once_and_serves_both(tmp_path, round_inputs
 
 
 @pytest.mark.slow
+@pytest.mark.timed
 def test_an_error_in_a_streamed_round_ends_the_work_the_workers_have_taken(tmp_path):
     """What loky's workers have taken cannot be cancelled: an exception out of loky_executor's
     block ends the workers (as joblib's own loop does when it is aborted), so that nothing runs
@@ -251,6 +252,7 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.slow
+@pytest.mark.timed
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the workers' state in /proc")
 def test_an_error_in_a_streamed_round_on_loky_ends_its_workers_and_returns(tmp_path):
     """An error here while loky's queue still holds a design's runs (a band run's record that

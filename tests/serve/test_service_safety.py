@@ -84,6 +84,7 @@ def test_another_host_prints_the_no_authentication_warning(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.timed
 def test_a_dying_worker_fails_its_job_not_the_server(tmp_path):
     s = Server(PAPER, workspace=tmp_path / "ws")
     try:
@@ -104,6 +105,7 @@ def test_a_dying_worker_fails_its_job_not_the_server(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.timed
 def test_ctrl_c_stops_the_server_and_its_job_within_seconds(tmp_path):
     s = Server(PAPER, workspace=tmp_path / "ws")
     job = _running_job(s)
