@@ -61,7 +61,16 @@ def start_server(workspace: Path):
         "--workspace",
         str(workspace / "ws"),
     ]
-    proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
+    # SIGINT at its default in the server (a benchmark started in the background ignores SIGINT,
+    # the server would inherit that, ignore the Ctrl-C that stops it and be killed after a wait)
+    proc = subprocess.Popen(
+        cmd,
+        stdout=f,
+        stderr=subprocess.STDOUT,
+        env=env,
+        cwd=ROOT,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     end = time.monotonic() + 60
     while time.monotonic() < end:
         m = re.search(r"on (http://127\.0\.0\.1:\d+/)", log.read_text())

@@ -56,9 +56,10 @@ class Server:
         self.log = Path(workspace).parent / f"serve-{os.getpid()}-{time.monotonic_ns()}.log"
         self._f = open(self.log, "w+", encoding="utf-8")  # noqa: SIM115 (closed in stop)
         # SIGINT at its default in the server, whatever this process inherited: a suite started in
-        # the background (`cmd &`) or by a pytest-xdist worker ignores SIGINT, a child inherits an
-        # ignored signal across exec, and Python then installs no KeyboardInterrupt handler, so the
-        # Ctrl-C of test_service_safety.py would be ignored and the server killed after 15 s
+        # the background (`cmd &` in a script) ignores SIGINT, and so do its pytest-xdist workers; a
+        # child inherits an ignored signal across exec, and Python then installs no KeyboardInterrupt
+        # handler, so the Ctrl-C of test_service_safety.py would be ignored and the server killed
+        # after 15 s
         self.proc = subprocess.Popen(
             cmd,
             stdout=self._f,

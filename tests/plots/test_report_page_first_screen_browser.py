@@ -70,6 +70,7 @@ def small_run(tmp_path_factory):
 
 @pytest.mark.slow
 @pytest.mark.browser
+@pytest.mark.timed  # the first screen within FIRST_SCREEN_S, a wall-clock bound
 def test_report_answer_first_tables_and_lazy_figures(small_run, tmp_path):
     out, res = small_run
     page = out / "report.html"

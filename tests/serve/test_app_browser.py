@@ -20,7 +20,9 @@ from pathlib import Path
 import pytest
 from helpers.server import CHROMIUM_ARGS, PAPER, ROOT, SMALL_STUDY, Server
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow]
+# timed: a redraw and a cached Simulate against wall-clock bounds (scaled by the load average,
+# which lags a neighbour test's burst)
+pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timed]
 
 CHROMIUM = os.environ.get("EXPLORER_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
 FIGURE = ROOT / "docs" / "figures" / "serve.png"
