@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import pytest
+from helpers.cli import default_sigint
 
 
 def _stored(out) -> int:
@@ -27,7 +28,7 @@ def _ctrl_c_after_the_first_band_run(study_file, out, wait_s: float = 120.0):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=default_sigint,
     )
     try:
         deadline = time.monotonic() + wait_s

@@ -12,6 +12,17 @@ import sys
 import types
 
 
+def default_sigint() -> None:
+    """``preexec_fn`` of a child that a test stops with SIGINT: SIGINT at its default there,
+    whatever this process inherited. A suite started in the background (``cmd &`` in a script)
+    ignores SIGINT, and so do its pytest-xdist workers; a child inherits an ignored signal across
+    exec, and Python then installs no KeyboardInterrupt handler, so the child would ignore the
+    test's Ctrl-C."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def run_explorer(*args, cwd=None, timeout=300, subprocess_=False):
     """``explorer ARGS`` in this process (fast: no imports), or in a subprocess; a
     CompletedProcess-like result (returncode, stdout, stderr)."""

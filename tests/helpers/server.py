@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+from helpers.cli import default_sigint
+
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = str(ROOT / "studies" / "paper.toml")
 
@@ -55,18 +57,10 @@ class Server:
         e = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
         self.log = Path(workspace).parent / f"serve-{os.getpid()}-{time.monotonic_ns()}.log"
         self._f = open(self.log, "w+", encoding="utf-8")  # noqa: SIM115 (closed in stop)
-        # SIGINT at its default in the server, whatever this process inherited: a suite started in
-        # the background (`cmd &` in a script) ignores SIGINT, and so do its pytest-xdist workers; a
-        # child inherits an ignored signal across exec, and Python then installs no KeyboardInterrupt
-        # handler, so the Ctrl-C of test_service_safety.py would be ignored and the server killed
-        # after 15 s
+        # SIGINT at its default in the server (default_sigint): else, in a suite started in the
+        # background, the Ctrl-C of test_service_safety.py is ignored and the server killed after 15 s
         self.proc = subprocess.Popen(
-            cmd,
-            stdout=self._f,
-            stderr=subprocess.STDOUT,
-            env=e,
-            cwd=ROOT,
-            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+            cmd, stdout=self._f, stderr=subprocess.STDOUT, env=e, cwd=ROOT, preexec_fn=default_sigint
         )
         end = time.monotonic() + timeout
         self.url = None
