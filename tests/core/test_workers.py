@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from explorer.core import workers  # workers._alive: a zombie has exited
+
 
 def _children(pid: int) -> list[int]:
     """Every descendant of ``pid`` (from /proc)."""
@@ -27,14 +29,6 @@ def _children(pid: int) -> list[int]:
         out += kids
         todo += kids
     return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state not in ("Z", "X")  # a zombie has exited (its reaper may be slow)
 
 
 @pytest.mark.slow
@@ -63,7 +57,7 @@ def test_workers_die_with_a_killed_run(tmp_path, one_step_study_file):
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and run.poll() is None:
             kids = _children(run.pid)
-            cmds = [Path(f"/proc/{k}/cmdline").read_bytes() for k in kids if _alive(k)]
+            cmds = [Path(f"/proc/{k}/cmdline").read_bytes() for k in kids if workers._alive(k)]
             if sum(b"loky" in c and b"resource_tracker" not in c for c in cmds) >= 2:
                 time.sleep(0.5)
                 kids = _children(run.pid)
@@ -74,7 +68,7 @@ def test_workers_die_with_a_killed_run(tmp_path, one_step_study_file):
         os.kill(run.pid, signal.SIGKILL)
         run.wait(timeout=30)
         time.sleep(5)
-        alive = [k for k in kids if _alive(k)]
+        alive = [k for k in kids if workers._alive(k)]
         assert not alive, [Path(f"/proc/{k}/cmdline").read_bytes()[:120] for k in alive]
         # nobody holds the dead run's stdout any more: reading it reaches end-of-file (a stray
         # worker holding the pipe would block the read: read in a thread, with a deadline)
@@ -106,8 +100,6 @@ def test_a_zombie_run_counts_as_exited_and_its_workers_end():
     run exits ends within a few polls even though its own parent stays the same."""
     import signal
     import time
-
-    from explorer.core import workers
 
     run = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     worker = None

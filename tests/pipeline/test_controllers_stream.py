@@ -14,6 +14,7 @@ import pytest
 from helpers.study_files import SMALL_AUTO, write
 
 import explorer
+from explorer.core.workers import _alive  # a zombie has exited (tests/core/test_workers.py)
 from explorer.inputs.study.requirements import study_requirements
 from explorer.inputs.study.tests import resolve_tests
 from explorer.pipeline import Cache, build_tasks, controllers, run_tasks
@@ -240,15 +241,6 @@ def test_an_error_in_a_streamed_round_ends_the_work_the_workers_have_taken(tmp_p
     assert all(f.done() for f in futs)
     after = pid_of_a_worker()
     assert after != before  # a new pool
-
-
-def _alive(pid: int) -> bool:
-    """Whether the process ``pid`` runs (a zombie, ended but not yet reaped, does not)."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
 @pytest.mark.slow

@@ -15,6 +15,8 @@ import urllib.request
 import pytest
 from helpers.server import PAPER, ROOT, SMALL_STUDY, Server
 
+from explorer.core.workers import _alive  # a zombie has exited (tests/core/test_workers.py)
+
 pytest.importorskip("dash")
 
 #: a study whose run takes long enough to be caught running (a finer grid, three designs)
@@ -45,18 +47,6 @@ def _running_job(server) -> dict:
         assert j["status"] in ("queued", "running"), j
         time.sleep(0.2)
     pytest.fail("the run did not start")
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie (exited, not yet reaped by its parent) is not running
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 def test_binds_loopback_by_default_without_warning(tmp_path):
